@@ -2,8 +2,36 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
+
+SMPL_PARENTS = [
+    -1,
+    0,
+    0,
+    0,
+    1,
+    2,
+    3,
+    4,
+    5,
+    6,
+    7,
+    8,
+    9,
+    9,
+    9,
+    12,
+    13,
+    14,
+    16,
+    17,
+    18,
+    19,
+    20,
+    21,
+]
 
 
 @pytest.fixture(scope="session")
@@ -16,3 +44,47 @@ def anny_body():
 @pytest.fixture
 def rng() -> torch.Generator:
     return torch.Generator().manual_seed(0)
+
+
+@pytest.fixture(scope="session")
+def synth_root(tmp_path_factory):
+    """A small synthetic dataset (3 rooms x 3 frames), written once per session."""
+    from humanscene.synth.generate import SynthConfig, run_synth
+
+    root = tmp_path_factory.mktemp("synth") / "data"
+    run_synth(root, SynthConfig(rooms=3, frames_per_room=3, seed=0), progress=False)
+    return root
+
+
+@pytest.fixture(scope="session")
+def fake_smplx_file(tmp_path_factory):
+    """A fake SMPL-X model (.npz): 55 joints, flat-hand PCA, 10 betas."""
+    rng = np.random.default_rng(1)
+    vertices, joints, faces = 10475, 55, 20908
+    parents = SMPL_PARENTS[:22] + [15, 15, 15]  # jaw and eyes hang on the head
+    for wrist, base in ((20, 25), (21, 40)):
+        for finger in range(5):
+            first = base + 3 * finger
+            parents += [wrist, first, first + 1]
+    template = rng.uniform(-0.15, 0.15, (vertices, 3))
+    template[:, 1] = rng.uniform(-1.0, 0.7, vertices)
+    regressor = rng.random((joints, vertices))
+    weights = rng.random((vertices, joints)) ** 8
+    path = tmp_path_factory.mktemp("smplx") / "SMPLX_NEUTRAL.npz"
+    np.savez(
+        path,
+        v_template=template,
+        shapedirs=rng.normal(0, 0.01, (vertices, 3, 20)),
+        posedirs=rng.normal(0, 0.001, (vertices, 3, (joints - 1) * 9)),
+        J_regressor=regressor / regressor.sum(1, keepdims=True),
+        kintree_table=np.array([parents, list(range(joints))]),
+        weights=weights / weights.sum(1, keepdims=True),
+        f=rng.integers(0, vertices, (faces, 3)),
+        hands_componentsl=np.eye(45),
+        hands_meanl=np.zeros(45),
+        hands_componentsr=np.eye(45),
+        hands_meanr=np.zeros(45),
+        lmk_faces_idx=rng.integers(0, faces, 51),
+        lmk_bary_coords=np.full((51, 3), 1 / 3),
+    )
+    return path

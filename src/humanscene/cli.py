@@ -29,6 +29,38 @@ def run_validate(paths: Sequence[str]) -> int:
     return bad
 
 
+def _size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected WIDTHxHEIGHT, e.g. 384x216; got {text!r}"
+        ) from None
+    return width, height
+
+
+def run_synth_command(args: argparse.Namespace) -> int:
+    """``humanscene synth``: write a dataset, or a preview sheet of one."""
+    if args.preview:
+        from humanscene.synth.preview import write_preview
+
+        print(write_preview(args.preview, args.preview_out, args.preview_frames))
+        return 0
+    if args.out is None:
+        raise InputError("synth needs --out DIR (or --preview DIR)")
+    from humanscene.synth.generate import SynthConfig, parse_shard, run_synth
+
+    width, height = args.size
+    config = SynthConfig(args.rooms, args.frames_per_room, args.seed, width, height)
+    summary = run_synth(args.out, config, parse_shard(args.shard), args.overwrite)
+    rejected = sum(summary["rejections"].values())
+    print(
+        f"wrote {summary['frames']} frames in {summary['rooms']} rooms to {args.out}; "
+        f"{rejected} of {summary['attempts']} placements rejected"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="humanscene",
@@ -41,6 +73,25 @@ def build_parser() -> argparse.ArgumentParser:
     validate = commands.add_parser("validate", help="check scene.json files")
     validate.add_argument("paths", nargs="+", metavar="SCENE_JSON")
     validate.set_defaults(handler=lambda args: 1 if run_validate(args.paths) else 0)
+
+    synth = commands.add_parser(
+        "synth", help="write a synthetic PROX-like dataset (or --preview one)"
+    )
+    synth.add_argument("--out", help="dataset folder to write")
+    synth.add_argument("--rooms", type=int, default=10)
+    synth.add_argument("--frames-per-room", type=int, default=8)
+    synth.add_argument("--seed", type=int, default=0)
+    synth.add_argument("--size", type=_size, default=(384, 216), help="WIDTHxHEIGHT")
+    synth.add_argument("--shard", help="I/N: write rooms with index %% N == I")
+    synth.add_argument(
+        "--overwrite", action="store_true", help="write into a non-empty folder"
+    )
+    synth.add_argument("--preview", metavar="DIR", help="write a contact sheet of DIR")
+    synth.add_argument(
+        "--preview-out", metavar="PNG", help="sheet path (default DIR/preview.png)"
+    )
+    synth.add_argument("--preview-frames", type=int, default=16)
+    synth.set_defaults(handler=run_synth_command)
     return parser
 
 

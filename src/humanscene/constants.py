@@ -47,3 +47,35 @@ CONTACT_TOLERANCE_M = 0.02
 # Scene validation tolerances.
 ROTATION_ATOL = 1e-3  # max |R^T R - I| and |det R - 1| for a valid rotation
 BOX2D_SLACK_PX = 1.0  # how far an image box may stick out of the image
+
+# Object categories and their size priors: mean full extents (width along the
+# object's x, depth along y, height along z) in metres and the relative spread
+# the synthetic data draws from. ObjectNet regresses sizes against these means
+# (SPEC §6). Object frame: the front faces -y, like a body in its rest pose.
+OBJECT_CATEGORIES: tuple[str, ...] = (
+    "chair",
+    "sofa",
+    "table",
+    "desk",
+    "bed",
+    "cabinet",
+    "shelf",
+)
+SIZE_PRIORS: dict[str, tuple[float, float, float]] = {
+    "chair": (0.50, 0.52, 0.88),
+    "sofa": (1.90, 0.90, 0.85),
+    "table": (1.20, 0.80, 0.75),
+    "desk": (1.30, 0.65, 0.75),
+    "bed": (1.50, 2.05, 0.95),
+    "cabinet": (0.80, 0.45, 1.00),
+    "shelf": (0.90, 0.35, 1.80),
+}
+SIZE_SPREAD: dict[str, float] = {
+    "chair": 0.08,
+    "sofa": 0.12,
+    "table": 0.15,
+    "desk": 0.10,
+    "bed": 0.10,
+    "cabinet": 0.18,
+    "shelf": 0.15,
+}

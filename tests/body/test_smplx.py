@@ -149,48 +149,14 @@ def test_missing_and_corrupt_model_files_give_clear_errors(tmp_path):
         load_body_model("smpl", model_path=corrupt)
 
 
-@pytest.fixture(scope="module")
-def smplx_file(tmp_path_factory):
-    """A fake SMPL-X model (.npz): 55 joints, flat-hand PCA, 10 betas."""
-    rng = np.random.default_rng(1)
-    vertices, joints, faces = 10475, 55, 20908
-    parents = SMPL_PARENTS[:22] + [15, 15, 15]  # jaw and eyes hang on the head
-    for wrist, base in ((20, 25), (21, 40)):
-        for finger in range(5):
-            first = base + 3 * finger
-            parents += [wrist, first, first + 1]
-    template = rng.uniform(-0.15, 0.15, (vertices, 3))
-    template[:, 1] = rng.uniform(-1.0, 0.7, vertices)
-    regressor = rng.random((joints, vertices))
-    weights = rng.random((vertices, joints)) ** 8
-    path = tmp_path_factory.mktemp("smplx") / "SMPLX_NEUTRAL.npz"
-    np.savez(
-        path,
-        v_template=template,
-        shapedirs=rng.normal(0, 0.01, (vertices, 3, 20)),
-        posedirs=rng.normal(0, 0.001, (vertices, 3, (joints - 1) * 9)),
-        J_regressor=regressor / regressor.sum(1, keepdims=True),
-        kintree_table=np.array([parents, list(range(joints))]),
-        weights=weights / weights.sum(1, keepdims=True),
-        f=rng.integers(0, vertices, (faces, 3)),
-        hands_componentsl=np.eye(45),
-        hands_meanl=np.zeros(45),
-        hands_componentsr=np.eye(45),
-        hands_meanr=np.zeros(45),
-        lmk_faces_idx=rng.integers(0, faces, 51),
-        lmk_bary_coords=np.full((51, 3), 1 / 3),
-    )
-    return path
-
-
-def test_smplx_drives_22_joints_and_maps_the_hands(smplx_file, rng):
+def test_smplx_drives_22_joints_and_maps_the_hands(fake_smplx_file, rng):
     import smplx
 
-    body = load_body_model("smplx", model_path=smplx_file)
+    body = load_body_model("smplx", model_path=fake_smplx_file)
     assert body.name == "smplx" and len(body.pose_joints) == 22
     global_orient, body_pose = random_smpl_params(2, rng)
     body_pose = body_pose[:, :21]
-    raw = smplx.SMPLXLayer(str(smplx_file), ext="npz")(
+    raw = smplx.SMPLXLayer(str(fake_smplx_file), ext="npz")(
         global_orient=global_orient, body_pose=body_pose, transl=torch.zeros(2, 3)
     )
     ours = body(

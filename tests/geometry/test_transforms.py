@@ -46,3 +46,34 @@ def test_camera_world_round_trip(rng):
     assert torch.allclose(
         world_from_camera @ invert_rigid(world_from_camera), torch.eye(4), atol=1e-6
     )
+
+
+def test_projected_box_clips_to_the_frustum():
+    from humanscene.geometry import projected_box
+
+    k = torch.tensor([[100.0, 0, 50], [0, 100, 50], [0, 0, 1]])
+    face = torch.tensor([[0, 1, 2]])
+    # pixels (-100, 50), (50, 50), (-100, 200): inside the 100x100 image the
+    # triangle is (0, 50), (50, 50), (0, 100)
+    partial = torch.tensor([[-1.5, 0.0, 1.0], [0.0, 0.0, 1.0], [-1.5, 1.5, 1.0]])
+    assert torch.allclose(
+        projected_box(partial, face, k, 100, 100),
+        torch.tensor([0.0, 50, 50, 100]),
+        atol=1e-4,
+    )
+    # corners all outside, the image inside: the whole image
+    covering = torch.tensor([[-1.5, -1.5, 1.0], [2.5, -1.5, 1.0], [-1.5, 2.5, 1.0]])
+    assert torch.allclose(
+        projected_box(covering, face, k, 100, 100),
+        torch.tensor([0.0, 0, 100, 100]),
+        atol=1e-4,
+    )
+    # one corner behind the camera: the near plane cuts the triangle
+    behind = torch.tensor([[0.0, 0.0, 2.0], [0.2, 0.2, 2.0], [0.0, 0.0, -1.0]])
+    assert torch.allclose(
+        projected_box(behind, face, k, 100, 100),
+        torch.tensor([50.0, 50, 100, 100]),
+        atol=1e-4,
+    )
+    outside = torch.tensor([[5.0, 5.0, 1.0], [6.0, 5.0, 1.0], [5.0, 6.0, 1.0]])
+    assert projected_box(outside, face, k, 100, 100) is None

@@ -216,3 +216,35 @@ class SmplxBody(nn.Module):
             vertices=to_world(local.vertices),
             joints=to_world(local.joints[:, self.joint_ids]),
         )
+
+
+def human_from_smpl(
+    body: SmplxBody,
+    global_orient: Tensor,
+    body_pose: Tensor,
+    betas: Tensor,
+    transl: Tensor,
+    world_from_frame: Tensor,
+) -> tuple[Tensor, Tensor]:
+    """Our ``(pose, transl)`` for SMPL/SMPL-X parameters given in another frame.
+
+    SMPL places a body as ``R (v - j0) + j0 + transl`` with ``j0`` the shaped
+    root joint; we keep the root's position instead. PROX fits, for example,
+    are in the colour camera's frame: pass its ``cam2world``.
+
+    Args:
+        global_orient: (3, 3) SMPL global orientation in that frame.
+        body_pose: (J-1, 3, 3) SMPL local joint rotations.
+        betas: (S,). transl: (3,) SMPL translation in that frame.
+        world_from_frame: (4, 4) from that frame to the world.
+
+    Returns:
+        pose (J, 3, 3) and transl (3,), world frame.
+    """
+    rotation, offset = world_from_frame[:3, :3], world_from_frame[:3, 3]
+    with torch.no_grad():
+        root = body.layer(betas=betas[None].to(body.layer.v_template.dtype)).joints[
+            0, 0
+        ]
+    pose = pose_from_smpl((rotation @ global_orient)[None], body_pose[None])[0]
+    return pose, rotation @ (root.to(transl) + transl) + offset

@@ -60,3 +60,98 @@ def unproject(uv: Tensor, depth: Tensor, K: Tensor) -> Tensor:
     ones = torch.ones_like(uv[..., :1])
     rays = torch.cat([uv, ones], dim=-1) @ torch.linalg.inv(K).transpose(-1, -2)
     return rays * depth[..., None]
+
+
+def _clip_polygons(
+    polygons: Tensor, counts: Tensor, normal: Tensor, offset: float
+) -> tuple[Tensor, Tensor]:
+    """Clip convex polygons to the half-space ``normal . p + offset >= 0``.
+
+    One Sutherland–Hodgman step, vectorised over polygons.
+
+    Args:
+        polygons: (F, M, 3) vertices, the first ``counts[f]`` of row f valid.
+        counts: (F,) vertex counts.
+
+    Returns:
+        The clipped polygons (F, M + 1, 3) and their counts (F,).
+    """
+    f, m, _ = polygons.shape
+    index = torch.arange(m)
+    following = (index[None] + 1) % counts.clamp_min(1)[:, None]  # (F, M)
+    current = polygons
+    after = polygons.gather(1, following[..., None].expand(f, m, 3))
+    d_current = current @ normal + offset
+    d_after = after @ normal + offset
+    valid = index[None] < counts[:, None]
+    keep = valid & (d_current >= 0)
+    cross = valid & ((d_current >= 0) != (d_after >= 0))
+    t = (d_current / (d_current - d_after).where(cross, torch.ones_like(d_current)))[
+        ..., None
+    ]
+    cut = current + t * (after - current)
+    # each edge emits its start (if inside) then its crossing (if any)
+    emitted = torch.stack([current, cut], 2).reshape(f, 2 * m, 3)
+    emit = torch.stack([keep, cross], 2).reshape(f, 2 * m)
+    new_counts = emit.sum(1)
+    size = max(int(new_counts.max()) if f else 0, 1)
+    slot = torch.cumsum(emit, 1) - 1
+    out = torch.zeros(f, size, 3, dtype=polygons.dtype)
+    rows = torch.arange(f)[:, None].expand(f, 2 * m)
+    out[rows[emit], slot[emit]] = emitted[emit]
+    return out, new_counts
+
+
+def projected_box(
+    vertices_cam: Tensor,
+    faces: Tensor,
+    K: Tensor,
+    width: int,
+    height: int,
+    near: float = 0.05,
+) -> Tensor | None:
+    """The image box of the part of a mesh the camera sees.
+
+    Every triangle is clipped to the view frustum (the plane ``z = near`` and
+    the four image borders), so the box is that of the visible-in-frame
+    geometry ignoring occlusion, exactly as an amodal mask's box.
+
+    Args:
+        vertices_cam: (V, 3) camera-frame vertices. faces: (F, 3).
+        K: (3, 3) intrinsics. width, height: the image size.
+
+    Returns:
+        (4,) ``(x0, y0, x1, y1)`` in pixels, or None when nothing is in view.
+    """
+    polygons = vertices_cam.double()[faces.long()]  # (F, 3, 3)
+    counts = torch.full((len(polygons),), 3)
+    k = K.double()
+    zero = torch.zeros(3, dtype=torch.float64)
+    z = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
+    # u = (K0 . p) / z >= 0 and <= W, likewise v, for points in front (z > 0)
+    planes = [
+        (z, -near),
+        (k[0], 0.0),
+        (width * z - k[0], 0.0),
+        (k[1], 0.0),
+        (height * z - k[1], 0.0),
+    ]
+    for normal, offset in planes:
+        polygons, counts = _clip_polygons(polygons, counts, normal + zero, offset)
+    inside = torch.arange(polygons.shape[1])[None] < counts[:, None]
+    points = polygons[inside]
+    if len(points) == 0:
+        return None
+    uv = project(points, k)
+    low, high = uv.amin(0), uv.amax(0)
+    box = torch.stack(
+        [
+            low[0].clamp(0, width),
+            low[1].clamp(0, height),
+            high[0].clamp(0, width),
+            high[1].clamp(0, height),
+        ]
+    ).to(vertices_cam.dtype)
+    if box[2] <= box[0] or box[3] <= box[1]:
+        return None
+    return box

@@ -1,0 +1,125 @@
+"""Reader for humanscene's own dataset format (what ``humanscene synth`` writes)."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from humanscene.data.images import read_depth_mm, read_rgb
+from humanscene.errors import InputError
+from humanscene.scene import Scene
+
+SPLIT_NAMES = ("train", "val", "test")
+
+
+@dataclass
+class FrameSample:
+    """One frame of a dataset.
+
+    Attributes:
+        image: (H, W, 3) uint8.
+        depth: (H, W) float32 metres (0 where unknown), or None.
+        visible: (K, H, W) bool instance masks: ``scene.objects``, then the
+            person; None when the dataset has no masks.
+        amodal: (K, H, W) bool, each instance on its own.
+        scene: the ground truth.
+        path: the frame folder.
+    """
+
+    image: Tensor
+    depth: Tensor | None
+    visible: Tensor | None
+    amodal: Tensor | None
+    scene: Scene
+    path: Path
+
+
+def read_masks(path: Path, count: int) -> tuple[Tensor, Tensor]:
+    """``masks.npz``: visible and amodal (K, H, W) masks for K instances."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            visible, amodal = data["visible"], data["amodal"]
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such masks file") from None
+    except (KeyError, ValueError, OSError, zipfile.BadZipFile) as error:
+        raise InputError(
+            f"{path}: not a masks file with 'visible' and 'amodal' arrays ({error})"
+        ) from None
+    if visible.shape != amodal.shape or len(visible) != count:
+        raise InputError(
+            f"{path}: expected {count} visible and amodal masks (objects, then the "
+            f"person); got {visible.shape} and {amodal.shape}"
+        )
+    return torch.from_numpy(visible.astype(bool)), torch.from_numpy(amodal.astype(bool))
+
+
+class SynthDataset(torch.utils.data.Dataset):
+    """The frames of one split of a humanscene dataset folder.
+
+    Args:
+        root: the dataset folder (holding ``splits.json``).
+        split: ``"train"``, ``"val"``, ``"test"`` or ``"all"``.
+        load_depth: also read ``depth.png``.
+    """
+
+    def __init__(
+        self, root: str | Path, split: str = "train", load_depth: bool = False
+    ) -> None:
+        self.root = Path(root)
+        self.load_depth = load_depth
+        splits_path = self.root / "splits.json"
+        try:
+            splits = json.loads(splits_path.read_text())
+        except FileNotFoundError:
+            raise InputError(
+                f"{self.root}: no splits.json; is this a dataset made by "
+                "humanscene synth?"
+            ) from None
+        except json.JSONDecodeError as error:
+            raise InputError(f"{splits_path}: not valid JSON ({error.msg})") from None
+        if split == "all":
+            rooms = [r for name in SPLIT_NAMES for r in splits.get(name, [])]
+        elif split in SPLIT_NAMES:
+            rooms = splits.get(split, [])
+        else:
+            raise InputError(
+                f"split must be one of {SPLIT_NAMES + ('all',)}; got {split!r}"
+            )
+        self.frames = sorted(
+            folder.parent
+            for room in rooms
+            for folder in (self.root / room).glob("frame_*/scene.json")
+        )
+        if not self.frames:
+            raise InputError(
+                f"{self.root}: split {split!r} has no frames "
+                f"(rooms listed: {len(rooms)}); "
+                "was the dataset written completely?"
+            )
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def __getitem__(self, index: int) -> FrameSample:
+        folder = self.frames[index]
+        scene = Scene.load(folder / "scene.json")
+        image = torch.from_numpy(read_rgb(folder / "rgb.png").copy())
+        if tuple(image.shape[:2]) != (scene.camera.height, scene.camera.width):
+            raise InputError(
+                f"{folder / 'rgb.png'}: image is {image.shape[1]}x{image.shape[0]}, "
+                "the "
+                f"camera {scene.camera.width}x{scene.camera.height}"
+            )
+        depth = None
+        if self.load_depth:
+            depth = torch.from_numpy(read_depth_mm(folder / "depth.png"))
+        visible, amodal = read_masks(
+            folder / "masks.npz", len(scene.objects) + len(scene.humans)
+        )
+        return FrameSample(image, depth, visible, amodal, scene, folder)

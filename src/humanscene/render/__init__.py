@@ -1,0 +1,26 @@
+"""Headless rendering (moderngl, EGL). Import it only where images are drawn."""
+
+from humanscene.render.renderer import (
+    PATTERNS,
+    Light,
+    Renderer,
+    RenderMesh,
+    RenderOutput,
+    View,
+    gl_context,
+)
+from humanscene.render.views import object_mesh, overlay, scene_meshes, top_side_views
+
+__all__ = [
+    "PATTERNS",
+    "Light",
+    "RenderMesh",
+    "RenderOutput",
+    "Renderer",
+    "View",
+    "gl_context",
+    "object_mesh",
+    "overlay",
+    "scene_meshes",
+    "top_side_views",
+]

@@ -1,0 +1,143 @@
+"""Pictures of a Scene: meshes over the photo, and top and side views (paper Fig. 3)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from humanscene.render.renderer import Light, Renderer, RenderMesh, View
+from humanscene.scene import Scene, SceneObject
+
+CATEGORY_COLORS = {
+    "chair": (0.95, 0.75, 0.1), "sofa": (0.9, 0.3, 0.3), "table": (0.3, 0.75, 0.95),
+    "desk": (0.3, 0.45, 0.95), "bed": (0.75, 0.35, 0.95), "cabinet": (0.45, 0.9, 0.45),
+    "shelf": (0.1, 0.7, 0.5),
+}  # fmt: skip
+HUMAN_COLOR = (0.95, 0.6, 0.45)
+OTHER_COLOR = (0.7, 0.7, 0.7)
+BACKGROUND = np.array([235, 235, 240], dtype=np.uint8)
+_BOX_FACES = np.array(
+    [[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6], [0, 3, 7], [0, 7, 4],
+     [1, 5, 6], [1, 6, 2], [0, 4, 5], [0, 5, 1], [3, 2, 6], [3, 6, 7]]
+)  # fmt: skip
+
+
+def object_mesh(obj: SceneObject) -> tuple[np.ndarray, np.ndarray]:
+    """World vertices and faces of an object: its own mesh, else the parts its
+    params describe (synthetic furniture), else its box."""
+    if obj.mesh_vertices is not None:
+        return obj.mesh_vertices.numpy(), obj.mesh_faces.numpy()
+    transform = np.eye(4)
+    transform[:3, :3] = obj.box.rotation.double().numpy()
+    transform[:3, 3] = obj.box.center.double().numpy()
+    if obj.params.get("parts"):
+        from humanscene.synth.furniture import Furniture
+
+        piece = Furniture.from_params(
+            obj.category, obj.box.size.double().numpy(), obj.params
+        )
+        vertices, faces, _ = piece.mesh()
+        return vertices @ transform[:3, :3].T + transform[:3, 3], faces
+    return obj.box.corners().double().numpy(), _BOX_FACES
+
+
+def scene_meshes(scene: Scene, body=None) -> list[RenderMesh]:
+    """Render meshes of a scene's objects (instance = index) and humans
+    (instances after the objects), coloured by category.
+
+    Args:
+        body: the humans' body model; loaded from their ``body_model`` name
+            when None (anny needs no files).
+    """
+    meshes = []
+    for i, obj in enumerate(scene.objects):
+        vertices, faces = object_mesh(obj)
+        color = np.asarray(CATEGORY_COLORS.get(obj.category, OTHER_COLOR))
+        meshes.append(RenderMesh(vertices, faces, color, i))
+    for j, human in enumerate(scene.humans):
+        if body is None:
+            from humanscene.body import load_body_model
+
+            body = load_body_model(human.body_model)
+        with torch.no_grad():
+            out = body(human.pose[None], human.shape[None], human.transl[None])
+        meshes.append(
+            RenderMesh(
+                out.vertices[0].double().numpy(),
+                body.faces.numpy(),
+                np.asarray(HUMAN_COLOR),
+                len(scene.objects) + j,
+            )
+        )
+    return meshes
+
+
+def overlay(
+    image: np.ndarray,
+    meshes: list[RenderMesh],
+    view: View,
+    alpha: float = 0.6,
+    renderer: Renderer | None = None,
+) -> np.ndarray:
+    """Meshes drawn over an image, half transparent.
+
+    Args:
+        image: (H, W, 3) uint8 of the view's size.
+
+    Returns:
+        (H, W, 3) uint8.
+    """
+    renderer = renderer or Renderer(view.width, view.height)
+    out = renderer.render(meshes, view, Light(ambient=0.5))
+    drawn = (out.depth > 0)[..., None]
+    blend = (1 - alpha) * image.astype(np.float32) + alpha * out.color.astype(
+        np.float32
+    )
+    return np.where(drawn, blend, image).round().astype(np.uint8)
+
+
+def _floor(center: np.ndarray, half: float) -> RenderMesh:
+    corners = center + np.array(
+        [[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, half, 0]]
+    )
+    corners[:, 2] = 0.0
+    return RenderMesh(
+        corners, np.array([[0, 1, 2], [0, 2, 3]]), np.full(3, 0.85), -1, "tiles", 1.0
+    )
+
+
+def top_side_views(
+    scene: Scene, meshes: list[RenderMesh], size: int = 384, margin: float = 0.4
+) -> np.ndarray:
+    """Top and side views of the meshes, side by side on a floor grid.
+
+    Both look across the camera's heading: the top view from above with the
+    camera's forward up the image, the side view from the camera's right with
+    the forward direction to the right of the image.
+
+    Returns:
+        (size, 2 * size, 3) uint8.
+    """
+    points = (
+        np.concatenate([m.vertices for m in meshes]) if meshes else np.zeros((1, 3))
+    )
+    low, high = points.min(0), points.max(0)
+    center = (low + high) / 2
+    extent = float(max((high - low).max(), 1.0)) + 2 * margin
+    forward = scene.camera.world_from_camera[:3, 2].double().numpy()
+    forward[2] = 0.0
+    norm = np.linalg.norm(forward)
+    forward = forward / norm if norm > 1e-6 else np.array([0.0, 1.0, 0.0])
+    right = np.array([forward[1], -forward[0], 0.0])
+    floor = _floor(center, extent)
+    renderer = Renderer(size, size)
+    top = View.orthographic_view(
+        center, [0.0, 0.0, -1.0], right, (extent, extent), size, size
+    )
+    side = View.orthographic_view(center, -right, forward, (extent, extent), size, size)
+    light = Light(np.array([0.3, 0.4, -1.0]), ambient=0.45)
+    images = []
+    for view in (top, side):
+        out = renderer.render([floor, *meshes], view, light)
+        images.append(np.where((out.depth > 0)[..., None], out.color, BACKGROUND))
+    return np.concatenate(images, axis=1).astype(np.uint8)

@@ -1,0 +1,378 @@
+"""The synthetic dataset writer (``humanscene synth``).
+
+Layout of a dataset folder::
+
+    synth.json                 the settings it was made with
+    splits.json                {"train": [rooms], "val": [...], "test": [...]}
+    room_00000/room.json       the whole room: size, every piece (box, parts)
+    room_00000/frame_000/      rgb.png, depth.png (mm, 16 bit), masks.npz, scene.json
+
+``masks.npz`` holds ``visible`` and ``amodal`` (K, H, W) bool masks and
+``names`` (K,): the frame's objects in the order of ``scene.json``, then the
+person. Every room draws its random numbers from ``(seed, room index)``, so a
+dataset is the same whatever the sharding, and the same seed gives the same
+files byte for byte.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import shutil
+import tempfile
+import zipfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from humanscene.errors import InputError
+from humanscene.files import umask, write_atomic
+from humanscene.geometry.transforms import projected_box
+from humanscene.scene import Human, Scene, SceneObject
+from humanscene.synth.meshes import (
+    face_groups,
+    person_colors,
+    person_meshes,
+    room_meshes,
+)
+from humanscene.synth.people import (
+    INTERACTIONS,
+    Person,
+    Placer,
+    feasible_interactions,
+    vertex_groups,
+)
+from humanscene.synth.room import Room, make_room, place_camera
+
+MANIFEST = "synth.json"
+SPLITS = "splits.json"
+FORMAT_VERSION = 1
+MIN_VISIBLE_PX = 50  # an object enters a frame's scene with this many visible pixels
+SPLIT_SHARES = (0.8, 0.1, 0.1)  # train, val, test rooms
+
+
+@dataclass(frozen=True)
+class SynthConfig:
+    """How a synthetic dataset is made (saved as ``synth.json``).
+
+    Attributes:
+        rooms: number of rooms.
+        frames_per_room: frames per room, each with the person in a new placement.
+        seed: the random seed.
+        width, height: image size in pixels.
+    """
+
+    rooms: int
+    frames_per_room: int
+    seed: int
+    width: int = 384
+    height: int = 216
+
+
+@dataclass
+class Frame:
+    """One rendered frame with its ground truth."""
+
+    scene: Scene
+    color: np.ndarray  # (H, W, 3) uint8
+    depth: np.ndarray  # (H, W) float32 metres
+    visible: np.ndarray  # (K, H, W) bool
+    amodal: np.ndarray  # (K, H, W) bool
+    names: list[str]
+
+
+def room_name(index: int) -> str:
+    return f"room_{index:05d}"
+
+
+def splits(config: SynthConfig) -> dict[str, list[str]]:
+    """Rooms per split: a seeded permutation cut 80/10/10, with at least one
+    validation and one test room when there are three rooms or more."""
+    order = np.random.default_rng([config.seed, 2**31 - 1]).permutation(config.rooms)
+    n = config.rooms
+    n_val = max(1, round(SPLIT_SHARES[1] * n)) if n >= 3 else 0
+    n_test = max(1, round(SPLIT_SHARES[2] * n)) if n >= 3 else 0
+    n_train = n - n_val - n_test
+    names = [room_name(int(i)) for i in order]
+    return {
+        "train": sorted(names[:n_train]),
+        "val": sorted(names[n_train : n_train + n_val]),
+        "test": sorted(names[n_train + n_val :]),
+    }
+
+
+def build_room(config: SynthConfig, index: int, rng: np.random.Generator) -> Room:
+    """A room with its camera (re-drawn until the camera finds a free spot)."""
+    for _ in range(20):
+        room = make_room(rng)
+        try:
+            room.camera = place_camera(room, rng, config.width, config.height)
+        except RuntimeError:
+            continue
+        return room
+    raise RuntimeError(f"room {index}: no room with a free camera spot in 20 draws")
+
+
+class RoomRenderer:
+    """Renders one room's frames: the room's meshes are built once."""
+
+    def __init__(self, room: Room, body, renderer) -> None:
+        from humanscene.render.renderer import Light, View
+
+        self.room, self.body, self.renderer = room, body, renderer
+        self.meshes = room_meshes(room)
+        self.view = View.from_camera(room.camera)
+        self.light = Light(room.light)
+        self.faces = body.faces.numpy()
+        self.face_groups = face_groups(self.faces, vertex_groups(body))
+
+    def frame(self, person: Person, colors, meta: dict) -> Frame:
+        room, camera = self.room, self.room.camera
+        person_id = len(room.furniture)
+        meshes = self.meshes + person_meshes(
+            person.vertices, self.face_groups, colors, person_id
+        )
+
+        def entering(instance: np.ndarray) -> list[int]:
+            """The pieces visible enough to enter the scene, then the person."""
+            counts = np.bincount(instance[instance >= 0], minlength=person_id + 1)
+            return [i for i in range(person_id) if counts[i] >= MIN_VISIBLE_PX] + [
+                person_id
+            ]
+
+        out = self.renderer.render(meshes, self.view, self.light, amodal=entering)
+        amodal = dict(zip(entering(out.instance), out.amodal, strict=True))
+        camera_from_world = camera.camera_from_world.double()
+        k = camera.K.double()
+
+        def image_box(vertices: np.ndarray, faces: np.ndarray) -> torch.Tensor | None:
+            cam = (
+                torch.from_numpy(vertices) @ camera_from_world[:3, :3].T
+                + camera_from_world[:3, 3]
+            )
+            return projected_box(
+                cam, torch.from_numpy(faces), k, camera.width, camera.height
+            )
+
+        objects, keep = [], []
+        for i, piece in enumerate(room.furniture):
+            if i not in amodal:
+                continue
+            vertices, faces, _ = piece.mesh()
+            box2d = image_box(vertices, faces)
+            if box2d is None:
+                continue
+            params = {**piece.furniture.params(), "room_index": i}
+            objects.append(
+                SceneObject(
+                    piece.furniture.category, piece.box(), box2d.float(), params=params
+                )
+            )
+            keep.append(i)
+        human_box = image_box(person.vertices, self.faces)
+        human = Human(
+            "anny",
+            torch.from_numpy(person.pose).float(),
+            torch.from_numpy(person.shape).float(),
+            torch.from_numpy(person.transl).float(),
+            human_box.float(),
+            interaction=person.interaction,
+            contact=person.contact,
+        )
+        support = keep.index(person.support) if person.support in keep else None
+        meta = {
+            **meta,
+            "interaction_kind": INTERACTIONS[person.interaction],
+            "support": "floor" if person.support < 0 else support,
+            "support_room_index": person.support,
+        }
+        scene = Scene(camera, objects, [human], image="rgb.png", meta=meta)
+        ids = [*keep, person_id]
+        visible = np.stack([out.instance == i for i in ids])
+        names = [room.furniture[i].furniture.category for i in keep] + ["person"]
+        return Frame(
+            scene,
+            out.color,
+            out.depth,
+            visible,
+            np.stack([amodal[i] for i in ids]),
+            names,
+        )
+
+
+def generate_room(
+    config: SynthConfig, index: int, body, renderer
+) -> tuple[Room, list[Frame], Placer]:
+    """All frames of one room, each with the person in another interaction."""
+    rng = np.random.default_rng([config.seed, index])
+    room = build_room(config, index, rng)
+    placer = Placer(body, room, rng)
+    room_renderer = RoomRenderer(room, body, renderer)
+    options = feasible_interactions(placer)
+    order = list(rng.permutation(options))
+    frames = []
+    while len(frames) < config.frames_per_room:
+        tried = 0
+        person = None
+        while person is None and tried < 2 * len(options):
+            if not order:
+                order = list(rng.permutation(options))
+            person = placer.place(str(order.pop()))
+            tried += 1
+        if person is None:
+            raise RuntimeError(
+                f"room {index}: could not place a person in {tried} tries"
+            )
+        meta = {
+            "room": room_name(index),
+            "frame": len(frames),
+            "generator": "humanscene.synth",
+        }
+        frames.append(room_renderer.frame(person, person_colors(rng), meta))
+    return room, frames, placer
+
+
+# ---------------------------------------------------------------- writing
+
+
+def save_npz(path: Path, **arrays: np.ndarray) -> None:
+    """``np.savez_compressed`` with fixed zip timestamps: equal data, equal bytes."""
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        for name, array in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            with archive.open(info, "w") as f:
+                np.lib.format.write_array(f, np.asanyarray(array), allow_pickle=False)
+    write_atomic(path, buffer.getvalue())
+
+
+def write_frame(folder: Path, frame: Frame) -> None:
+    """Write a frame folder whole: into a temporary folder, then renamed."""
+    from PIL import Image
+
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}."))
+    try:
+        Image.fromarray(frame.color).save(staging / "rgb.png", compress_level=1)
+        depth_mm = np.clip(np.round(frame.depth * 1000), 0, 65535).astype(np.uint16)
+        Image.fromarray(depth_mm).save(staging / "depth.png", compress_level=1)
+        save_npz(
+            staging / "masks.npz",
+            visible=frame.visible,
+            amodal=frame.amodal,
+            names=np.array(frame.names),
+        )
+        frame.scene.save(staging / "scene.json")
+        staging.chmod(0o777 & ~umask())
+        if folder.exists():
+            shutil.rmtree(folder)
+        staging.rename(folder)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+
+
+def room_record(room: Room) -> dict:
+    """The whole room as JSON: size, colours and every piece."""
+    return {
+        "width": room.width,
+        "depth": room.depth,
+        "kind": room.kind,
+        "furniture": [
+            {
+                "category": p.furniture.category,
+                "size": p.furniture.size.tolist(),
+                "x": p.x,
+                "y": p.y,
+                "yaw": p.yaw,
+                "params": p.furniture.params(),
+            }
+            for p in room.furniture
+        ],
+    }
+
+
+def _check_output(out: Path, config: SynthConfig, overwrite: bool) -> None:
+    if not out.exists() or not any(out.iterdir()) or overwrite:
+        return
+    manifest = out / MANIFEST
+    if manifest.exists():
+        try:
+            existing = json.loads(manifest.read_text()).get("config")
+        except json.JSONDecodeError:
+            existing = None
+        if existing == asdict(config):
+            return  # another shard of the same dataset
+    raise InputError(
+        f"{out} is not empty; pass --overwrite to write into it, or choose an "
+        "empty folder"
+    )
+
+
+def parse_shard(text: str | None) -> tuple[int, int]:
+    """``"I/N"`` -> (I, N), with 0 <= I < N."""
+    if text is None:
+        return 0, 1
+    try:
+        index, count = (int(v) for v in text.split("/"))
+    except ValueError:
+        raise InputError(
+            f"--shard must look like I/N (e.g. 0/4); got {text!r}"
+        ) from None
+    if not 0 <= index < count:
+        raise InputError(f"--shard {text}: need 0 <= I < N")
+    return index, count
+
+
+def run_synth(
+    out: str | Path,
+    config: SynthConfig,
+    shard: tuple[int, int] = (0, 1),
+    overwrite: bool = False,
+    progress: bool = True,
+) -> dict:
+    """Write the rooms of one shard (room % N == I) of a synthetic dataset.
+
+    Returns:
+        Counts: ``frames``, ``rooms``, ``attempts``, ``rejections`` (by reason).
+    """
+    from tqdm import tqdm
+
+    from humanscene.body import load_body_model
+    from humanscene.render.renderer import Renderer
+
+    if config.rooms < 1 or config.frames_per_room < 1:
+        raise InputError("--rooms and --frames-per-room must be at least 1")
+    if not (32 <= config.width <= 4096 and 32 <= config.height <= 4096):
+        raise InputError(
+            f"--size {config.width}x{config.height}: each side must be 32..4096"
+        )
+    out = Path(out)
+    _check_output(out, config, overwrite)
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomic(
+        out / MANIFEST,
+        json.dumps({"format": FORMAT_VERSION, "config": asdict(config)}, indent=1),
+    )
+    write_atomic(out / SPLITS, json.dumps(splits(config), indent=1))
+    body = load_body_model("anny")
+    renderer = Renderer(config.width, config.height)
+    index, count = shard
+    rooms = range(index, config.rooms, count)
+    summary = {"rooms": 0, "frames": 0, "attempts": 0, "rejections": {}}
+    for r in tqdm(rooms, desc="rooms", unit="room", disable=not progress):
+        room, frames, placer = generate_room(config, r, body, renderer)
+        folder = out / room_name(r)
+        folder.mkdir(parents=True, exist_ok=True)
+        write_atomic(folder / "room.json", json.dumps(room_record(room)))
+        for j, frame in enumerate(frames):
+            write_frame(folder / f"frame_{j:03d}", frame)
+        summary["rooms"] += 1
+        summary["frames"] += len(frames)
+        summary["attempts"] += placer.attempts
+        for reason, n in placer.rejections.items():
+            summary["rejections"][reason] = summary["rejections"].get(reason, 0) + n
+    return summary

@@ -1,0 +1,102 @@
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from humanscene import Camera
+from humanscene.geometry import project
+from humanscene.render import Renderer, RenderMesh, View
+
+K = torch.tensor([[200.0, 0, 96], [0, 200, 64], [0, 0, 1]])
+CAMERA = Camera(K, 192, 128)
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    return Renderer(192, 128)
+
+
+def box_mesh(
+    center, extents, instance, pattern="plain", color=(0.8, 0.3, 0.2)
+) -> RenderMesh:
+    mesh = trimesh.creation.box(extents=extents).apply_translation(center)
+    return RenderMesh(
+        mesh.vertices, mesh.faces, np.array(color), instance, pattern, 5.0
+    )
+
+
+def test_mask_matches_projection_and_depth_is_metric(renderer):
+    mesh = box_mesh([0.1, -0.05, 2.0], [0.4, 0.3, 0.2], 0)
+    out = renderer.render([mesh], View.from_camera(CAMERA))
+    uv = project(torch.tensor(mesh.vertices, dtype=torch.float32), K)
+    ys, xs = np.nonzero(out.instance == 0)
+    box = np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1])
+    expected = torch.cat([uv.min(0).values, uv.max(0).values]).numpy()
+    assert np.abs(box - expected).max() <= 1.0
+    # the front face is at z = 1.9: the depth at the box's centre pixel
+    centre = out.depth[int((ys.min() + ys.max()) / 2), int((xs.min() + xs.max()) / 2)]
+    assert centre == pytest.approx(1.9, abs=1e-4)
+    assert out.depth[0, 0] == 0.0 and out.instance[0, 0] == -1
+    assert out.color.shape == (128, 192, 3) and out.color.dtype == np.uint8
+
+
+def test_occlusion_ids_and_amodal_masks(renderer):
+    front = box_mesh([0.0, 0.0, 2.0], [0.3, 0.3, 0.3], 0)
+    back = box_mesh([0.15, 0.0, 3.0], [0.6, 0.6, 0.6], 1)
+    out = renderer.render([back, front], View.from_camera(CAMERA), amodal=[0, 1])
+    visible_back = out.instance == 1
+    assert out.amodal.shape == (2, 128, 192)
+    assert (out.amodal[0] == (out.instance == 0)).all()  # nothing covers the front box
+    assert (visible_back <= out.amodal[1]).all()
+    assert (
+        out.amodal[1].sum() > visible_back.sum() + 100
+    )  # the front box hides part of it
+
+
+def test_patterns_give_texture(renderer):
+    plain = renderer.render(
+        [box_mesh([0, 0, 1.5], [1.0, 1.0, 0.1], 0)], View.from_camera(CAMERA)
+    )
+    wood = renderer.render(
+        [box_mesh([0, 0, 1.5], [1.0, 1.0, 0.1], 0, "wood")], View.from_camera(CAMERA)
+    )
+    inside = plain.instance == 0
+    assert wood.color[inside].std(0).mean() > 3 * plain.color[inside].std(0).mean() + 1
+
+
+def test_orthographic_top_view(renderer):
+    mesh = box_mesh([0.5, 0.0, 0.5], [0.2, 0.2, 1.0], 0)
+    view = View.orthographic_view(
+        np.zeros(3), [0, 0, -1], [1, 0, 0], (3.0, 2.0), 192, 128
+    )
+    out = renderer.render([mesh], view)
+    ys, xs = np.nonzero(out.instance == 0)
+    # 0.5 m right of the centre at 64 px per metre; square footprint of 0.2 m
+    assert xs.mean() == pytest.approx(96 + 0.5 * 64, abs=1.0)
+    assert ys.mean() == pytest.approx(64, abs=1.0)
+    assert xs.max() - xs.min() + 1 == pytest.approx(0.2 * 64, abs=1.5)
+
+
+def test_view_size_must_match(renderer):
+    with pytest.raises(ValueError, match="renderer 192x128"):
+        renderer.render([], View.from_camera(Camera(K, 100, 100)))
+
+
+def test_scene_views_and_overlay(synth_root):
+    from humanscene import Scene
+    from humanscene.data.images import read_rgb
+    from humanscene.render import overlay, scene_meshes, top_side_views
+
+    folder = next(synth_root.glob("room_*/frame_*"))
+    scene = Scene.load(folder / "scene.json")
+    meshes = scene_meshes(scene)
+    assert len(meshes) == len(scene.objects) + 1
+    image = read_rgb(folder / "rgb.png")
+    drawn = overlay(image, meshes, View.from_camera(scene.camera))
+    assert drawn.shape == image.shape
+    # the person's box region changes, the image's top-left corner (wall) rarely does
+    x0, y0, x1, y1 = scene.humans[0].box2d.int().tolist()
+    assert np.abs(drawn[y0:y1, x0:x1].astype(int) - image[y0:y1, x0:x1]).mean() > 5
+    views = top_side_views(scene, meshes, size=128)
+    assert views.shape == (128, 256, 3)
+    assert len(np.unique(views.reshape(-1, 3), axis=0)) > 20

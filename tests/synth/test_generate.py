@@ -1,0 +1,173 @@
+"""The generated data, measured against the issue's criteria."""
+
+import filecmp
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from humanscene.body import load_body_model
+from humanscene.cli import main
+from humanscene.data import SynthDataset
+from humanscene.errors import InputError
+from humanscene.geometry.boxes import Box3D
+from humanscene.metrics import CollisionScene, contact, non_collision
+from humanscene.synth.furniture import Furniture, Placed
+from humanscene.synth.generate import SynthConfig, run_synth, splits
+
+
+@pytest.fixture(scope="module")
+def frames(synth_root):
+    return [
+        SynthDataset(synth_root, "all")[i]
+        for i in range(len(SynthDataset(synth_root, "all")))
+    ]
+
+
+@pytest.fixture(scope="module")
+def body():
+    return load_body_model("anny")
+
+
+def room_pieces(frame_path) -> list[Placed]:
+    """Every piece of the frame's room, rebuilt from room.json."""
+    record = json.loads((frame_path.parent / "room.json").read_text())
+    return [
+        Placed(
+            Furniture.from_params(f["category"], np.array(f["size"]), f["params"]),
+            f["x"],
+            f["y"],
+            f["yaw"],
+        )
+        for f in record["furniture"]
+    ]
+
+
+def posed(body, human) -> torch.Tensor:
+    with torch.no_grad():
+        out = body(human.pose[None], human.shape[None], human.transl[None])
+    return out.vertices[0].double()
+
+
+def test_every_person_is_free_of_furniture_and_floor(frames, body):
+    for frame in frames:
+        parts = Box3D.cat([p.part_boxes() for p in room_pieces(frame.path)])
+        vertices = posed(body, frame.scene.humans[0])
+        assert float(non_collision(vertices, CollisionScene(boxes=parts))) >= 0.99, (
+            frame.path
+        )
+
+
+def test_every_person_touches_its_support(frames, body):
+    for frame in frames:
+        vertices = posed(body, frame.scene.humans[0])
+        support = frame.scene.meta["support_room_index"]
+        if support < 0:
+            scene = CollisionScene()
+        else:
+            scene = CollisionScene(
+                boxes=room_pieces(frame.path)[support].part_boxes(), floor_z=None
+            )
+        assert float(contact(vertices, scene)) == 1.0, frame.path
+
+
+def test_standing_soles_on_the_floor_and_sitting_gluteus_on_the_seat(frames, body):
+    kinds = set()
+    for frame in frames:
+        human = frame.scene.humans[0]
+        vertices = posed(body, human)
+        kind = frame.scene.meta["interaction_kind"]
+        kinds.add(kind)
+        if kind in ("stand", "touch"):
+            soles = torch.cat([body.segments["L_Leg"], body.segments["R_Leg"]])
+            assert abs(float(vertices[soles, 2].min())) <= 0.01
+        if kind == "sit":
+            piece = room_pieces(frame.path)[frame.scene.meta["support_room_index"]]
+            kind_name = "mattress" if human.interaction == "sit_bed" else "seat"
+            seat_z = (
+                piece.furniture.surface(kind_name).center[2]
+                + piece.furniture.size[2] / 2
+            )
+            assert (
+                abs(float(vertices[body.segments["gluteus"], 2].min()) - seat_z) <= 0.02
+            )
+    assert len(kinds) >= 2  # the tiny dataset already mixes interactions
+
+
+def test_boxes_match_amodal_masks_and_visible_masks_are_inside(frames):
+    for frame in frames:
+        scene = frame.scene
+        assert len(frame.amodal) == len(scene.objects) + 1
+        assert (frame.visible <= frame.amodal).all()
+        for box2d, mask in zip(
+            [o.box2d for o in scene.objects] + [scene.humans[0].box2d],
+            frame.amodal,
+            strict=True,
+        ):
+            ys, xs = torch.nonzero(mask, as_tuple=True)
+            from_mask = torch.tensor(
+                [xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], dtype=torch.float32
+            )
+            assert (from_mask - box2d).abs().max() <= 2.0, frame.path
+
+
+def test_frames_hold_what_the_format_promises(frames, synth_root):
+    for frame in frames:
+        assert frame.image.shape == (216, 384, 3) and frame.image.dtype == torch.uint8
+        human = frame.scene.humans[0]
+        assert human.body_model == "anny" and human.pose.shape == (24, 3, 3)
+        assert human.interaction and set(human.contact) >= {"L_Leg", "gluteus", "back"}
+        assert all(o.params["parts"] for o in frame.scene.objects)
+    depth = SynthDataset(synth_root, "all", load_depth=True)[0].depth
+    assert depth.dtype == torch.float32 and 0.2 < float(depth.median()) < 10
+    rooms = splits(SynthConfig(rooms=3, frames_per_room=3, seed=0))
+    assert sorted(sum(rooms.values(), [])) == ["room_00000", "room_00001", "room_00002"]
+    assert json.loads((synth_root / "splits.json").read_text()) == rooms
+
+
+def test_same_seed_same_files_and_shards_add_up(tmp_path):
+    config = SynthConfig(rooms=2, frames_per_room=2, seed=7, width=160, height=96)
+    run_synth(tmp_path / "a", config, progress=False)
+    run_synth(tmp_path / "b", config, shard=(1, 2), progress=False)
+    run_synth(tmp_path / "b", config, shard=(0, 2), progress=False)  # a sibling shard
+    files = sorted(
+        p.relative_to(tmp_path / "a")
+        for p in (tmp_path / "a").rglob("*")
+        if p.is_file()
+    )
+    assert len(files) == 2 + 2 * (1 + 2 * 4)
+    for name in files:
+        assert filecmp.cmp(
+            tmp_path / "a" / name, tmp_path / "b" / name, shallow=False
+        ), name
+
+
+def test_refuses_a_non_empty_folder_unless_overwrite(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("mine")
+    config = SynthConfig(rooms=1, frames_per_room=1, seed=0, width=96, height=64)
+    with pytest.raises(InputError, match="not empty; pass --overwrite"):
+        run_synth(tmp_path, config, progress=False)
+    assert (
+        main(
+            ["synth", "--out", str(tmp_path), "--rooms", "1", "--frames-per-room", "1"]
+        )
+        == 2
+    )
+    assert "Traceback" not in capsys.readouterr().err
+    run_synth(tmp_path, config, overwrite=True, progress=False)
+    assert (tmp_path / "room_00000" / "frame_000" / "scene.json").exists()
+
+
+def test_cli_preview_and_bad_arguments(synth_root, tmp_path, capsys):
+    sheet = tmp_path / "sheet.png"
+    assert (
+        main(["synth", "--preview", str(synth_root), "--preview-out", str(sheet)]) == 0
+    )
+    from PIL import Image
+
+    assert Image.open(sheet).size == (4 * 384, 3 * 216)  # 9 frames, 4 columns
+    assert main(["synth", "--out", str(tmp_path / "x"), "--shard", "3/2"]) == 2
+    assert main(["synth", "--preview", str(tmp_path / "empty")]) == 2
+    err = capsys.readouterr().err
+    assert "need 0 <= I < N" in err and "no frames found" in err

@@ -1,0 +1,76 @@
+import numpy as np
+import pytest
+import shapely
+
+from humanscene.synth.room import look_camera, make_room, place_camera, prox_intrinsics
+
+
+@pytest.fixture(scope="module")
+def rooms():
+    out = []
+    for seed in range(25):
+        rng = np.random.default_rng(seed)
+        room = make_room(rng)
+        room.camera = place_camera(room, rng, 384, 216)
+        out.append(room)
+    return out
+
+
+def test_furniture_fits_without_overlap(rooms):
+    for room in rooms:
+        assert 3 <= len(room.furniture) <= 8
+        floor = shapely.box(
+            -room.width / 2, -room.depth / 2, room.width / 2, room.depth / 2
+        )
+        footprints = [shapely.Polygon(p.footprint()) for p in room.furniture]
+        for i, a in enumerate(footprints):
+            assert floor.contains(a)
+            assert all(not a.intersects(b) for b in footprints[i + 1 :])
+
+
+def test_wall_pieces_have_their_backs_to_a_wall(rooms):
+    checked = 0
+    for room in rooms:
+        for piece in room.furniture:
+            if piece.furniture.category not in ("bed", "cabinet", "shelf"):
+                continue
+            back = piece.to_world([0.0, piece.furniture.size[1] / 2, 0.0])[:2]
+            gap = min(room.width / 2 - abs(back[0]), room.depth / 2 - abs(back[1]))
+            assert gap < 0.06
+            checked += 1
+    assert checked > 10
+
+
+def test_chairs_at_tables_face_them(rooms):
+    faced = 0
+    for room in rooms:
+        tables = [
+            p for p in room.furniture if p.furniture.category in ("table", "desk")
+        ]
+        for chair in (p for p in room.furniture if p.furniture.category == "chair"):
+            if not tables:
+                continue
+            nearest = min(tables, key=lambda t: np.hypot(t.x - chair.x, t.y - chair.y))
+            front = np.array([np.sin(chair.yaw), -np.cos(chair.yaw)])
+            to_table = np.array([nearest.x - chair.x, nearest.y - chair.y])
+            faced += float(front @ to_table) > 0
+    assert faced > 10
+
+
+def test_cameras_are_prox_like(rooms):
+    for room in rooms:
+        pose = room.camera.world_from_camera.numpy()
+        assert 1.2 <= pose[2, 3] <= 2.0
+        pitch = np.degrees(np.arcsin(-pose[2, 2]))  # optical axis below the horizon
+        assert 10 - 1e-3 <= pitch <= 35 + 1e-3
+        assert abs(pose[:3, 0] @ [0, 0, 1]) < 1e-5  # no roll: image x stays level
+        assert abs(pose[0, 3]) < room.width / 2 and abs(pose[1, 3]) < room.depth / 2
+
+
+def test_focal_length_is_prox_scaled():
+    assert float(prox_intrinsics(1920, 1080)[0, 0]) == pytest.approx(1060.5)
+    assert float(prox_intrinsics(384, 216)[0, 0]) == pytest.approx(212.1)
+    camera = look_camera(np.array([0.0, 0, 1.5]), 0.0, np.radians(20), 384, 216)
+    assert camera.world_from_camera[:3, 2].numpy() == pytest.approx(
+        [0, np.cos(np.radians(20)), -np.sin(np.radians(20))], abs=1e-6
+    )
