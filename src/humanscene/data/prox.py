@@ -125,7 +125,8 @@ class ProxDataset(torch.utils.data.Dataset):
     Args:
         root: the PROX root folder.
         body: an SMPL-X :class:`~humanscene.body.smplx_body.SmplxBody` (licensed
-            files from the user).
+            files from the user); build it with ``segments_dir=<root>/body_segments``
+            to use PROX's contact segments.
         split: ``"train"`` (all but the test scenes), ``"test"`` or ``"all"``.
         fits: the fits folder, ``"PROXD"`` or ``"MoSh"`` style.
         layout: the file layout.

@@ -123,8 +123,8 @@ def projected_box(
     Returns:
         (4,) ``(x0, y0, x1, y1)`` in pixels, or None when nothing is in view.
     """
-    polygons = vertices_cam.double()[faces.long()]  # (F, 3, 3)
-    counts = torch.full((len(polygons),), 3)
+    vertices = vertices_cam.double()
+    faces = faces.long()
     k = K.double()
     zero = torch.zeros(3, dtype=torch.float64)
     z = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
@@ -136,10 +136,18 @@ def projected_box(
         (k[1], 0.0),
         (height * z - k[1], 0.0),
     ]
+    normals = torch.stack([normal + zero for normal, _ in planes])  # (5, 3)
+    offsets = torch.tensor([offset for _, offset in planes], dtype=torch.float64)
+    corner_inside = (vertices @ normals.T + offsets >= 0)[faces]  # (F, 3, 5)
+    whole = corner_inside.all(dim=(1, 2))
+    gone = (~corner_inside).all(dim=1).any(dim=-1)
+    # only triangles that straddle a plane need clipping
+    polygons = vertices[faces[~whole & ~gone]]
+    counts = torch.full((len(polygons),), 3)
     for normal, offset in planes:
         polygons, counts = _clip_polygons(polygons, counts, normal + zero, offset)
     inside = torch.arange(polygons.shape[1])[None] < counts[:, None]
-    points = polygons[inside]
+    points = torch.cat([vertices[faces[whole].unique()], polygons[inside]])
     if len(points) == 0:
         return None
     uv = project(points, k)

@@ -21,6 +21,7 @@ import json
 import shutil
 import tempfile
 import zipfile
+from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -51,6 +52,8 @@ SPLITS = "splits.json"
 FORMAT_VERSION = 1
 MIN_VISIBLE_PX = 50  # an object enters a frame's scene with this many visible pixels
 SPLIT_SHARES = (0.8, 0.1, 0.1)  # train, val, test rooms
+ATTEMPTS_PER_INTERACTION = 6  # then the room is taken not to allow it
+ROOM_DRAWS = 5  # rooms drawn before giving up on a room index
 
 
 @dataclass(frozen=True)
@@ -205,33 +208,52 @@ class RoomRenderer:
 def generate_room(
     config: SynthConfig, index: int, body, renderer
 ) -> tuple[Room, list[Frame], Placer]:
-    """All frames of one room, each with the person in another interaction."""
+    """All frames of one room, each with the person in another interaction.
+
+    A room where a frame cannot be placed at all is drawn anew (from the same
+    random stream, so the result stays deterministic).
+    """
     rng = np.random.default_rng([config.seed, index])
-    room = build_room(config, index, rng)
-    placer = Placer(body, room, rng)
+    attempts, rejections = 0, Counter()
+    for _ in range(ROOM_DRAWS):
+        room = build_room(config, index, rng)
+        placer = Placer(body, room, rng)
+        frames = _room_frames(config, index, room, placer, body, renderer, rng)
+        attempts += placer.attempts
+        rejections += placer.rejections
+        if frames is not None:
+            placer.attempts, placer.rejections = attempts, rejections
+            return room, frames, placer
+    raise RuntimeError(f"room {index}: no placement in {ROOM_DRAWS} rooms")
+
+
+def _room_frames(
+    config, index, room, placer, body, renderer, rng
+) -> list[Frame] | None:
+    """The room's frames, or None when a frame cannot be placed."""
     room_renderer = RoomRenderer(room, body, renderer)
     options = feasible_interactions(placer)
-    order = list(rng.permutation(options))
+    order: list[str] = []
     frames = []
     while len(frames) < config.frames_per_room:
-        tried = 0
         person = None
-        while person is None and tried < 2 * len(options):
+        while person is None and options:
             if not order:
-                order = list(rng.permutation(options))
-            person = placer.place(str(order.pop()))
-            tried += 1
+                order = [str(name) for name in rng.permutation(options)]
+            interaction = order.pop()
+            person = placer.place(interaction, ATTEMPTS_PER_INTERACTION)
+            if person is None:  # this room does not allow it: stop asking
+                options.remove(interaction)
+                order = [name for name in order if name != interaction]
         if person is None:
-            raise RuntimeError(
-                f"room {index}: could not place a person in {tried} tries"
-            )
+            return None
         meta = {
             "room": room_name(index),
             "frame": len(frames),
             "generator": "humanscene.synth",
         }
         frames.append(room_renderer.frame(person, person_colors(rng), meta))
-    return room, frames, placer
+    return frames
 
 
 # ---------------------------------------------------------------- writing
@@ -240,7 +262,9 @@ def generate_room(
 def save_npz(path: Path, **arrays: np.ndarray) -> None:
     """``np.savez_compressed`` with fixed zip timestamps: equal data, equal bytes."""
     buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+    with zipfile.ZipFile(
+        buffer, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1
+    ) as archive:
         for name, array in arrays.items():
             info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_DEFLATED

@@ -143,9 +143,10 @@ class Placer:
     # ------------------------------------------------------------ checks
 
     def signed_distance(self, vertices: np.ndarray) -> np.ndarray:
-        """(V,) distance to furniture, walls and floor (union)."""
-        points = torch.from_numpy(vertices)
-        near = self._near(vertices)
+        """(V,) distance to furniture, walls and floor (union), in float32
+        (plenty for the millimetre tolerances here)."""
+        points = torch.from_numpy(vertices).float()
+        near = self._near(vertices).to(torch.float32)
         distance = points[:, 2].clone()
         if near.batch_shape[0]:
             distance = torch.minimum(
