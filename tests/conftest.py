@@ -6,32 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-SMPL_PARENTS = [
-    -1,
-    0,
-    0,
-    0,
-    1,
-    2,
-    3,
-    4,
-    5,
-    6,
-    7,
-    8,
-    9,
-    9,
-    9,
-    12,
-    13,
-    14,
-    16,
-    17,
-    18,
-    19,
-    20,
-    21,
-]
+from humanscene.constants import SMPL_PARENTS
 
 
 @pytest.fixture(scope="session")
@@ -61,7 +36,7 @@ def fake_smplx_file(tmp_path_factory):
     """A fake SMPL-X model (.npz): 55 joints, flat-hand PCA, 10 betas."""
     rng = np.random.default_rng(1)
     vertices, joints, faces = 10475, 55, 20908
-    parents = SMPL_PARENTS[:22] + [15, 15, 15]  # jaw and eyes hang on the head
+    parents = list(SMPL_PARENTS[:22]) + [15, 15, 15]  # jaw and eyes hang on the head
     for wrist, base in ((20, 25), (21, 40)):
         for finger in range(5):
             first = base + 3 * finger

@@ -41,6 +41,10 @@ SMPL_JOINT_NAMES: tuple[str, ...] = (
     "right_hand",
 )
 
+# SMPL's kinematic tree: the parent of each joint (the root's is -1).
+SMPL_PARENTS: tuple[int, ...] = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8)
+SMPL_PARENTS += (9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21)
+
 # Contact metric tolerance (SPEC §9): a vertex within 2 cm of the scene touches it.
 CONTACT_TOLERANCE_M = 0.02
 

@@ -7,36 +7,9 @@ import torch
 
 from humanscene.body import BodyModel, load_body_model
 from humanscene.body.smplx_body import pose_from_smpl, pose_to_smpl
-from humanscene.constants import CONTACT_SEGMENTS
+from humanscene.constants import CONTACT_SEGMENTS, SMPL_PARENTS
 from humanscene.errors import InputError
 from humanscene.geometry import axis_angle_to_matrix
-
-SMPL_PARENTS = [
-    -1,
-    0,
-    0,
-    0,
-    1,
-    2,
-    3,
-    4,
-    5,
-    6,
-    7,
-    8,
-    9,
-    9,
-    9,
-    12,
-    13,
-    14,
-    16,
-    17,
-    18,
-    19,
-    20,
-    21,
-]
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +26,7 @@ def smpl_folder(tmp_path_factory):
         "shapedirs": rng.normal(0, 0.01, (vertices, 3, 10)),
         "posedirs": rng.normal(0, 0.001, (vertices, 3, 207)),
         "J_regressor": regressor / regressor.sum(1, keepdims=True),
-        "kintree_table": np.array([SMPL_PARENTS, list(range(joints))]),
+        "kintree_table": np.array([list(SMPL_PARENTS), list(range(joints))]),
         "weights": weights / weights.sum(1, keepdims=True),
         "f": rng.integers(0, vertices, (13776, 3)),
     }

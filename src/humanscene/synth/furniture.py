@@ -192,8 +192,18 @@ class Placed:
         return vertices @ t[:3, :3].T + t[:3, 3], faces, owner
 
     def to_world(self, points: np.ndarray) -> np.ndarray:
+        """Object-frame points (..., 3) to the world."""
         t = self.transform
         return np.asarray(points, float) @ t[:3, :3].T + t[:3, 3]
+
+    def to_local(self, points: np.ndarray) -> np.ndarray:
+        """World points (..., 3) to the object frame."""
+        t = self.transform
+        return (np.asarray(points, float) - t[:3, 3]) @ t[:3, :3]
+
+    def turn_to_world(self, vectors: np.ndarray) -> np.ndarray:
+        """Object-frame directions or displacements (..., 3) to the world."""
+        return np.asarray(vectors, float) @ self.transform[:3, :3].T
 
     def footprint(self, margin: float = 0.0) -> np.ndarray:
         """(4, 2) world corners of the floor footprint, grown by ``margin``."""

@@ -24,6 +24,7 @@ from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.sdf import box_signed_distance
 from humanscene.scene import Camera
 from humanscene.synth import poses
+from humanscene.synth.furniture import Placed
 from humanscene.synth.room import Room
 
 CONTACT_SINK = 0.0005  # metres the contact points sink into their support
@@ -248,6 +249,12 @@ class Placer:
         self._spots[index] = spots
         return spots
 
+    def _pick(self, interaction: str) -> tuple[int, Placed]:
+        """A random piece for an interaction, with its index in the room."""
+        pieces = self._pieces(interaction)
+        index = pieces[self.rng.integers(len(pieces))]
+        return index, self.room.furniture[index]
+
     def _pieces(self, interaction: str) -> list[int]:
         """Pieces for an interaction whose centre the camera sees."""
         return [
@@ -307,9 +314,7 @@ class Placer:
         return self._finish(vertices[0], joints[0], pose[0], shift, -1)
 
     def _sit(self, interaction: str, shape):
-        pieces = self._pieces(interaction)
-        index = pieces[self.rng.integers(len(pieces))]
-        piece = self.room.furniture[index]
+        index, piece = self._pick(interaction)
         seat = piece.furniture.surface(
             "mattress" if interaction == "sit_bed" else "seat"
         )
@@ -330,9 +335,7 @@ class Placer:
         yaw = _yaw_matrix(body_yaw)
         vertices, joints, pose = self._pose_batch(locals_, yaw, shape)
         # into the piece's frame
-        to_local = _yaw_matrix(piece.yaw).T
-        origin = np.array([piece.x, piece.y, piece.furniture.size[2] / 2])
-        local = (vertices - origin) @ to_local.T
+        local = piece.to_local(vertices)
         soles = np.concatenate([self.segments["L_Leg"], self.segments["R_Leg"]])
         floor_z = -piece.furniture.size[2] / 2
         # where the gluteus goes on the seat, in the piece's frame
@@ -369,7 +372,7 @@ class Placer:
             return self._fail("seat does not fit")
         # feet nearest the floor first; the first that fits the room wins
         for _, k, shift_local in sorted(candidates, key=lambda c: c[0]):
-            shift = shift_local @ to_local  # back to the world
+            shift = piece.turn_to_world(shift_local)
             placed = self._finish(vertices[k], joints[k], pose[k], shift, index)
             reason = self._rejection(placed[0])
             if reason is None:
@@ -377,9 +380,7 @@ class Placer:
         return self._fail(reason)
 
     def _lie(self, interaction: str, shape):
-        pieces = self._pieces(interaction)
-        index = pieces[self.rng.integers(len(pieces))]
-        piece = self.room.furniture[index]
+        index, piece = self._pick(interaction)
         surface = piece.furniture.surface(
             "mattress" if interaction == "lie_bed" else "seat"
         )
@@ -402,15 +403,13 @@ class Placer:
         rotation = _yaw_matrix(piece.yaw) @ lying
         vertices, joints, pose = self._pose_batch(locals_, rotation, shape)
         axis = 1 if interaction == "lie_bed" else 0
-        to_local = _yaw_matrix(piece.yaw).T
-        origin = np.array([piece.x, piece.y, piece.furniture.size[2] / 2])
-        lengths = np.ptp(((vertices - origin) @ to_local.T)[..., axis], axis=1)
+        lengths = np.ptp(piece.to_local(vertices)[..., axis], axis=1)
         fits = np.flatnonzero(lengths <= surface.size[axis] - 0.04)
         if not len(fits):
             return self._fail("too long to lie there")
         k = int(fits[0])  # the straightest pose that fits
         vertices, joints, pose = vertices[k : k + 1], joints[k : k + 1], pose[k : k + 1]
-        v = (vertices[0] - origin) @ to_local.T
+        v = piece.to_local(vertices[0])
         shift = np.zeros(3)
         other = 1 - axis
         if interaction == "lie_bed":
@@ -428,12 +427,11 @@ class Placer:
         )
         shift[other] = target - v[self.segments["back"], other].mean()
         shift[2] = surface.center[2] - v[:, 2].min() - CONTACT_SINK
-        return self._finish(vertices[0], joints[0], pose[0], shift @ to_local, index)
+        shift = piece.turn_to_world(shift)
+        return self._finish(vertices[0], joints[0], pose[0], shift, index)
 
     def _touch(self, interaction: str, shape):
-        pieces = self._pieces(interaction)
-        index = pieces[self.rng.integers(len(pieces))]
-        piece = self.room.furniture[index]
+        index, piece = self._pick(interaction)
         top = piece.furniture.surface("top")
         both = interaction == "lean_table"
         side = "both" if both else str(self.rng.choice(["left", "right"]))
@@ -457,8 +455,6 @@ class Placer:
             piece.yaw + np.arctan2(facing[0], -facing[1]) + self.rng.normal(0, 0.05)
         )
         yaw = _yaw_matrix(body_yaw)
-        to_local = _yaw_matrix(piece.yaw).T
-        origin = np.array([piece.x, piece.y, piece.furniture.size[2] / 2])
         floor_z = -piece.furniture.size[2] / 2
         soles = np.concatenate([self.segments["L_Leg"], self.segments["R_Leg"]])
         hands = {
@@ -472,7 +468,7 @@ class Placer:
             vertices, joints, pose = self._pose_batch(
                 [reaching(h) for h in heights], yaw, shape
             )
-            local = (vertices - origin) @ to_local.T
+            local = piece.to_local(vertices)
             lift = (
                 floor_z - local[:, soles, 2].min(1) - CONTACT_SINK
             )  # soles on the floor
@@ -505,7 +501,8 @@ class Placer:
         tangent = np.array([-normal[1], normal[0]])
         shift[along] = tangent[along] * offset - hand_point[along]
         shift[2] = lift[0]
-        return self._finish(vertices[0], joints[0], pose[0], shift @ to_local, -1)
+        shift = piece.turn_to_world(shift)
+        return self._finish(vertices[0], joints[0], pose[0], shift, -1)
 
 
 def vertex_groups(body) -> dict[str, np.ndarray]:

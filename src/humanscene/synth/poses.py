@@ -15,34 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from humanscene.constants import SMPL_JOINT_NAMES
+from humanscene.constants import SMPL_JOINT_NAMES, SMPL_PARENTS
 
-SMPL_PARENTS = (
-    -1,
-    0,
-    0,
-    0,
-    1,
-    2,
-    3,
-    4,
-    5,
-    6,
-    7,
-    8,
-    9,
-    9,
-    9,
-    12,
-    13,
-    14,
-    16,
-    17,
-    18,
-    19,
-    20,
-    21,
-)
 J = {name: i for i, name in enumerate(SMPL_JOINT_NAMES)}
 # An aimed joint turns the bone from it to this child joint.
 AIM_CHILD = {
