@@ -138,7 +138,12 @@ def projected_box(
     ]
     normals = torch.stack([normal + zero for normal, _ in planes])  # (5, 3)
     offsets = torch.tensor([offset for _, offset in planes], dtype=torch.float64)
-    corner_inside = (vertices @ normals.T + offsets >= 0)[faces]  # (F, 3, 5)
+    vertex_inside = vertices @ normals.T + offsets >= 0  # (V, 5)
+    used = faces.unique()
+    if vertex_inside[used].all():  # nothing to clip
+        points = vertices[used]
+        return _clamped_box(project(points, k), width, height, vertices_cam.dtype)
+    corner_inside = vertex_inside[faces]  # (F, 3, 5)
     whole = corner_inside.all(dim=(1, 2))
     gone = (~corner_inside).all(dim=1).any(dim=-1)
     # only triangles that straddle a plane need clipping
@@ -150,7 +155,11 @@ def projected_box(
     points = torch.cat([vertices[faces[whole].unique()], polygons[inside]])
     if len(points) == 0:
         return None
-    uv = project(points, k)
+    return _clamped_box(project(points, k), width, height, vertices_cam.dtype)
+
+
+def _clamped_box(uv: Tensor, width: int, height: int, dtype) -> Tensor | None:
+    """The box of pixels (N, 2) clamped to the image; None if it is empty."""
     low, high = uv.amin(0), uv.amax(0)
     box = torch.stack(
         [
@@ -159,7 +168,7 @@ def projected_box(
             high[0].clamp(0, width),
             high[1].clamp(0, height),
         ]
-    ).to(vertices_cam.dtype)
+    ).to(dtype)
     if box[2] <= box[0] or box[3] <= box[1]:
         return None
     return box
