@@ -108,11 +108,9 @@ class Placer:
     def __init__(self, body, room: Room, rng: np.random.Generator) -> None:
         self.body, self.room, self.rng = body, room, rng
         self.segments = {k: v.numpy() for k, v in body.segments.items()}
+        self.soles = np.concatenate([self.segments["L_Leg"], self.segments["R_Leg"]])
         self.groups = vertex_groups(body)
-        self.parts = room.furniture_parts()
-        owners = [i for i, p in enumerate(room.furniture) for _ in p.furniture.parts]
-        self.part_owner = np.array(owners)
-        self.solids = Box3D.cat([self.parts, room.wall_boxes()])
+        self.solids = Box3D.cat([room.furniture_parts(), room.wall_boxes()])
         self.attempts = 0
         self.rejections: Counter[str] = Counter()  # why attempts failed
         self._spots: dict[int, list[tuple[int, float]]] = {}
@@ -306,7 +304,7 @@ class Placer:
         local = poses.perturb(poses.solve_pose(template, rest), self.rng, 0.04)
         yaw = _yaw_matrix(self.rng.uniform(-np.pi, np.pi))
         vertices, joints, pose = self._pose_batch([local], yaw, shape)
-        soles = np.concatenate([self.segments["L_Leg"], self.segments["R_Leg"]])
+        soles = self.soles
         xy = self._floor_point()
         shift = np.array(
             [*(xy - joints[0, 0, :2]), -vertices[0, soles, 2].min() - CONTACT_SINK]
@@ -336,7 +334,7 @@ class Placer:
         vertices, joints, pose = self._pose_batch(locals_, yaw, shape)
         # into the piece's frame
         local = piece.to_local(vertices)
-        soles = np.concatenate([self.segments["L_Leg"], self.segments["R_Leg"]])
+        soles = self.soles
         floor_z = -piece.furniture.size[2] / 2
         # where the gluteus goes on the seat, in the piece's frame
         if interaction == "sit_bed":
@@ -456,7 +454,7 @@ class Placer:
         )
         yaw = _yaw_matrix(body_yaw)
         floor_z = -piece.furniture.size[2] / 2
-        soles = np.concatenate([self.segments["L_Leg"], self.segments["R_Leg"]])
+        soles = self.soles
         hands = {
             "left": self.segments["L_Hand"],
             "right": self.segments["R_Hand"],
