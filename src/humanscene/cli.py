@@ -61,6 +61,31 @@ def run_synth_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_train_command(args: argparse.Namespace) -> int:
+    """``humanscene train <module>``: train and report."""
+    from humanscene.config import DiscriminatorTrainConfig, apply_overrides, load_config
+
+    if args.module != "discriminator":
+        raise InputError(
+            f"train {args.module}: not available yet; train discriminator is"
+        )
+    from humanscene.train.discriminator import (
+        auc_table_markdown,
+        run_train_discriminator,
+    )
+
+    config = (
+        load_config(DiscriminatorTrainConfig, args.config)
+        if args.config
+        else DiscriminatorTrainConfig()
+    )
+    config = apply_overrides(config, args.set)
+    metrics = run_train_discriminator(args.data, args.out, config)
+    print(auc_table_markdown(metrics), end="")
+    print(f"wrote {args.out}/discriminator.pt, metrics.json, auc.md")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="humanscene",
@@ -92,6 +117,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     synth.add_argument("--preview-frames", type=int, default=16)
     synth.set_defaults(handler=run_synth_command)
+
+    train = commands.add_parser("train", help="train a module")
+    train.add_argument("module", choices=["discriminator", "object", "human"])
+    train.add_argument("--data", required=True, help="dataset folder")
+    train.add_argument("--out", required=True, help="run folder")
+    train.add_argument("--config", help="a config.json to start from")
+    train.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="edit a setting"
+    )
+    train.set_defaults(handler=run_train_command)
     return parser
 
 

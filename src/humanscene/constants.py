@@ -83,3 +83,7 @@ SIZE_SPREAD: dict[str, float] = {
     "cabinet": 0.18,
     "shelf": 0.15,
 }
+
+# Scene-graph node types for the optional one-hot (SPEC §4 option node_type):
+# the object categories, then the contact segments, then anything else.
+NODE_TYPES: tuple[str, ...] = (*OBJECT_CATEGORIES, *CONTACT_SEGMENTS, "other")

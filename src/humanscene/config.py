@@ -1,0 +1,138 @@
+"""Nested dataclass configs. Each is saved beside the checkpoints it made and read
+back by ``load_config``; ``--set key=value`` edits them from the command line."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import typing
+from dataclasses import dataclass, field
+
+from humanscene.errors import InputError
+
+
+@dataclass
+class GraphConfig:
+    """How scenes become graphs (SPEC §4)."""
+
+    center: bool = True
+    """Subtract the mean of all the scene's corners from the node features."""
+    node_type: bool = False
+    """Append a one-hot of the node's category or segment (an extension)."""
+    segment_box: str = "plane"
+    """Body-segment boxes: "plane" (paper's per-plane PCA) or "pca" (3D PCA)."""
+
+
+@dataclass
+class DiscriminatorConfig:
+    """The PNA graph discriminator (SPEC §5)."""
+
+    hidden: int = 75
+    """Width of every PNAConv layer."""
+    layers: int = 4
+    """Number of PNAConv layers."""
+    towers: int = 5
+    """PNAConv towers (hidden must divide by it)."""
+    divide_input: bool = True
+    """Split each layer's input across the towers (PNAConv's divide_input)."""
+    pre_layers: int = 1
+    """PNAConv pre-aggregation layers."""
+    post_layers: int = 1
+    """PNAConv post-aggregation layers."""
+    aggregators: tuple[str, ...] = ("mean", "min", "max", "std")
+    """PNA aggregators."""
+    scalers: tuple[str, ...] = ("identity", "amplification", "attenuation")
+    """PNA degree scalers."""
+    head: tuple[int, ...] = (50, 25)
+    """Hidden widths of the fully connected head after pooling (then 1)."""
+
+
+@dataclass
+class DiscriminatorTrainConfig:
+    """The standalone plausibility check (``humanscene train discriminator``)."""
+
+    graph: GraphConfig = field(default_factory=GraphConfig)
+    model: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+    epochs: int = 60
+    """Passes over the training frames (each frame once real, once corrupted)."""
+    batch_size: int = 64
+    """Frames per batch; each gives a real and a corrupted graph."""
+    lr: float = 1e-3
+    """Adam learning rate."""
+    weight_decay: float = 0.0
+    """Adam weight decay."""
+    seed: int = 0
+    """Random seed (corruptions, initialisation, order)."""
+    eval_copies: int = 4
+    """Corrupted copies of each test frame per corruption kind and magnitude."""
+    compile: bool = True
+    """torch.compile the discriminator: about 40 s once, then about 2x faster steps."""
+
+
+def to_dict(config) -> dict:
+    return dataclasses.asdict(config)
+
+
+def from_dict(cls, data: dict):
+    """A config from a dict, nested configs included; unknown keys are errors."""
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(data) - names
+    if unknown:
+        raise InputError(f"{cls.__name__}: unknown settings {sorted(unknown)}")
+    values = {}
+    for name, value in data.items():
+        kind = hints[name]
+        if dataclasses.is_dataclass(kind):
+            values[name] = from_dict(kind, value)
+        elif typing.get_origin(kind) is tuple:
+            values[name] = tuple(value)
+        else:
+            values[name] = value
+    return cls(**values)
+
+
+def apply_overrides(config, overrides: list[str]):
+    """``["epochs=10", "graph.node_type=true"]`` applied to a config (a copy)."""
+    data = to_dict(config)
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise InputError(f"--set takes key=value; got {item!r}")
+        target, parts = data, key.split(".")
+        for part in parts[:-1]:
+            if not isinstance(target.get(part), dict):
+                raise InputError(f"--set {key}: {part!r} is not a group of settings")
+            target = target[part]
+        if parts[-1] not in target:
+            raise InputError(f"--set {key}: no such setting; see the config's fields")
+        try:
+            target[parts[-1]] = json.loads(text)
+        except json.JSONDecodeError:
+            target[parts[-1]] = text  # a bare string
+    return from_dict(type(config), data)
+
+
+def save_config(config, path) -> None:
+    from humanscene.files import write_atomic
+
+    write_atomic(
+        path, json.dumps({"type": type(config).__name__, **to_dict(config)}, indent=1)
+    )
+
+
+def load_config(cls, path):
+    """Read a config saved by :func:`save_config`, checking its type."""
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such config file") from None
+    except json.JSONDecodeError as error:
+        raise InputError(f"{path}: not valid JSON ({error.msg})") from None
+    kind = data.pop("type", None)
+    if kind != cls.__name__:
+        raise InputError(f"{path}: holds a {kind} config, expected {cls.__name__}")
+    return from_dict(cls, data)

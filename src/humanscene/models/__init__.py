@@ -1,0 +1,5 @@
+"""Networks: the graph discriminator (and, later, ObjectNet and HumanNet)."""
+
+from humanscene.models.discriminator import GraphDiscriminator
+
+__all__ = ["GraphDiscriminator"]

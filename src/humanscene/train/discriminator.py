@@ -1,0 +1,325 @@
+"""``humanscene train discriminator``: does the graph discriminator learn plausibility?
+
+It learns to tell ground-truth scene graphs (real) from corrupted copies of them
+(``train.corruptions``) on the training rooms, and reports ROC AUC on the unseen
+test rooms, per corruption kind and magnitude. This checks the graph features
+and gives users a plausibility scorer; the paper's adversarial training uses
+predictions as the fakes instead (ObjectNet and HumanNet).
+
+Outputs in the run folder: ``discriminator.pt`` (weights, degree histogram and
+config; load it with :func:`load_discriminator`), ``config.json``,
+``metrics.json`` and ``auc.md``, and Lightning's CSV and TensorBoard logs.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+from torch import Tensor
+from torch_geometric.data import Batch, Data
+
+from humanscene.config import DiscriminatorTrainConfig, from_dict, save_config, to_dict
+from humanscene.constants import CONTACT_SEGMENTS, NODE_TYPES
+from humanscene.errors import InputError
+from humanscene.files import write_atomic
+from humanscene.geometry.boxes import Box3D
+from humanscene.graph.scene_graph import (
+    NODE_DIM,
+    build_scene_graph,
+    degree_histogram,
+    node_type_ids,
+    segment_boxes,
+)
+from humanscene.losses.adversarial import discriminator_loss
+from humanscene.models.discriminator import GraphDiscriminator
+from humanscene.train.corruptions import CORRUPTIONS, corrupt, random_corruption
+
+CHECKPOINT = "discriminator.pt"
+
+
+@dataclass
+class SceneBoxes:
+    """One ground-truth frame as the boxes of its graph."""
+
+    boxes: Box3D  # (P,): objects, then the 7 contact segments
+    types: Tensor  # (P,) indices into NODE_TYPES
+    num_objects: int
+
+
+def frame_boxes(
+    dataset, body, method: str = "plane", batch_size: int = 64
+) -> list[SceneBoxes]:
+    """Every frame of a dataset (one human each) as its P boxes."""
+    scenes = [dataset[i].scene for i in range(len(dataset))]
+    out = []
+    for start in range(0, len(scenes), batch_size):
+        chunk = scenes[start : start + batch_size]
+        humans = [s.humans[0] for s in chunk]
+        with torch.no_grad():
+            vertices = body(
+                torch.stack([h.pose for h in humans]),
+                torch.stack([h.shape for h in humans]),
+                torch.stack([h.transl for h in humans]),
+            ).vertices.float()
+            segments = segment_boxes(vertices, body.segments, method)
+        for k, scene in enumerate(chunk):
+            boxes = Box3D.cat([scene.object_boxes(), segments[k]])
+            names = [o.category for o in scene.objects] + list(CONTACT_SEGMENTS)
+            out.append(
+                SceneBoxes(boxes.detach(), node_type_ids(names), len(scene.objects))
+            )
+    return out
+
+
+def make_graph(item: SceneBoxes, boxes: Box3D, graph) -> Data:
+    """The graph of a frame's (possibly corrupted) boxes, per the graph config."""
+    return build_scene_graph(
+        boxes, item.types if graph.node_type else None, graph.center
+    )
+
+
+def node_dim(graph) -> int:
+    """Node feature size for a graph config: 24, plus the type one-hot if enabled."""
+    return NODE_DIM + (len(NODE_TYPES) if graph.node_type else 0)
+
+
+class DiscriminatorModule(L.LightningModule):
+    """Real ground truth (label 1) against corrupted copies (label 0).
+
+    Real and corrupted graphs go through the network in one batch: with
+    separate batches, BatchNorm would normalise each by its own statistics and
+    erase the very shifts that tell them apart.
+    """
+
+    def __init__(self, config: DiscriminatorTrainConfig, deg: Tensor) -> None:
+        super().__init__()
+        self.config = config
+        self.model = GraphDiscriminator(
+            deg, node_dim(config.graph), config=config.model
+        )
+        # the compiled module shares the model's parameters; the model is saved
+        self.net = (
+            torch.compile(self.model, dynamic=True) if config.compile else self.model
+        )
+
+    def training_step(self, batch, _):
+        graphs, real = batch
+        logits = self.net(graphs)
+        loss = discriminator_loss(logits[real], logits[~real])
+        self.log("train/loss", loss, batch_size=graphs.num_graphs, prog_bar=True)
+        return loss
+
+    def validation_step(self, batch, _):
+        graphs, real = batch
+        logits = self.net(graphs)
+        auc = roc_auc(logits[real], logits[~real])
+        self.log("val/auc", auc, batch_size=graphs.num_graphs, prog_bar=True)
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(
+            self.parameters(), lr=self.config.lr, weight_decay=self.config.weight_decay
+        )
+
+
+def roc_auc(real_scores: Tensor, fake_scores: Tensor) -> Tensor:
+    """ROC AUC of "real scores higher than fake" (ties count half)."""
+    real = real_scores.detach().float()[:, None]
+    fake = fake_scores.detach().float()[None, :]
+    return ((real > fake).float() + 0.5 * (real == fake).float()).mean()
+
+
+class _PairLoader:
+    """Batches of real graphs and a corrupted copy of each, with ``is_real``
+    labels: (Batch of 2n graphs, (2n,) bool)."""
+
+    def __init__(self, items, graph, batch_size: int, seed: int, shuffle: bool) -> None:
+        self.items, self.graph, self.batch_size = items, graph, batch_size
+        self.rng = np.random.default_rng(seed)
+        self.shuffle = shuffle
+
+    def __len__(self) -> int:
+        return -(-len(self.items) // self.batch_size)
+
+    def __iter__(self):
+        order = (
+            self.rng.permutation(len(self.items))
+            if self.shuffle
+            else np.arange(len(self.items))
+        )
+        for start in range(0, len(order), self.batch_size):
+            chosen = [self.items[i] for i in order[start : start + self.batch_size]]
+            real = [make_graph(item, item.boxes, self.graph) for item in chosen]
+            fake = [
+                make_graph(
+                    item,
+                    random_corruption(item.boxes, item.num_objects, self.rng)[0],
+                    self.graph,
+                )
+                for item in chosen
+            ]
+            labels = torch.tensor([True] * len(real) + [False] * len(fake))
+            yield Batch.from_data_list(real + fake), labels
+
+
+@torch.no_grad()
+def evaluate(
+    model: GraphDiscriminator, items: list[SceneBoxes], graph, copies: int, seed: int
+) -> dict:
+    """ROC AUC of real test frames against each corruption kind and magnitude."""
+    model.eval()
+    rng = np.random.default_rng(seed)
+
+    def scores(graphs) -> Tensor:
+        return torch.cat(
+            [
+                model(Batch.from_data_list(graphs[i : i + 256]))
+                for i in range(0, len(graphs), 256)
+            ]
+        )
+
+    real = scores([make_graph(item, item.boxes, graph) for item in items])
+    table: dict[str, dict[str, float]] = {}
+    for kind, magnitudes in CORRUPTIONS.items():
+        table[kind] = {}
+        for magnitude in magnitudes:
+            fakes = []
+            for item in items:
+                for _ in range(copies):
+                    boxes = corrupt(item.boxes, item.num_objects, kind, magnitude, rng)
+                    if boxes is not None:
+                        fakes.append(make_graph(item, boxes, graph))
+            if fakes:
+                table[kind][f"{magnitude:g}"] = float(roc_auc(real, scores(fakes)))
+    return {
+        "auc": table,
+        "test_frames": len(items),
+        "real_score_mean": float(real.mean()),
+    }
+
+
+def auc_table_markdown(metrics: dict) -> str:
+    """The AUC table as Markdown, one row per corruption kind."""
+    units = {
+        "penetration": "m",
+        "floating": "m",
+        "overlap": "m",
+        "yaw": "deg",
+        "scale": "x",
+    }
+    lines = ["| corruption | magnitude | ROC AUC |", "|---|---|---|"]
+    for kind, row in metrics["auc"].items():
+        for magnitude, auc in row.items():
+            lines.append(f"| {kind} | {magnitude} {units.get(kind, '')} | {auc:.3f} |")
+    return "\n".join(lines) + "\n"
+
+
+def run_train_discriminator(
+    data: str | Path,
+    out: str | Path,
+    config: DiscriminatorTrainConfig,
+    progress: bool = True,
+) -> dict:
+    """Train on the training rooms, pick nothing on the test rooms, report AUC there."""
+    import lightning as L
+    from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
+
+    from humanscene.body import load_body_model
+    from humanscene.data.synth import SynthDataset
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(config.seed)
+    body = load_body_model("anny")
+    splits = {
+        name: frame_boxes(SynthDataset(data, name), body, config.graph.segment_box)
+        for name in ("train", "val", "test")
+    }
+    graph = config.graph
+    train_graphs = [make_graph(item, item.boxes, graph) for item in splits["train"]]
+    module = DiscriminatorModule(config, degree_histogram(train_graphs))
+    save_config(config, out / "config.json")
+    trainer = L.Trainer(
+        max_epochs=config.epochs,
+        accelerator="auto",
+        devices=1,
+        logger=[
+            CSVLogger(out, name="logs"),
+            TensorBoardLogger(out, name="tensorboard"),
+        ],
+        enable_checkpointing=False,
+        enable_progress_bar=progress,
+        enable_model_summary=False,
+        log_every_n_steps=5,
+        deterministic=True,
+    )
+    trainer.fit(
+        module,
+        train_dataloaders=_PairLoader(
+            splits["train"], graph, config.batch_size, config.seed, True
+        ),
+        val_dataloaders=_PairLoader(splits["val"], graph, 512, config.seed + 1, False),
+    )
+    model = module.model.cpu()
+    save_discriminator(model, config, out / CHECKPOINT)
+    metrics = evaluate(
+        model, splits["test"], graph, config.eval_copies, config.seed + 2
+    )
+    metrics["train_frames"] = len(splits["train"])
+    write_atomic(out / "metrics.json", json.dumps(metrics, indent=1))
+    write_atomic(out / "auc.md", auc_table_markdown(metrics))
+    return metrics
+
+
+def save_discriminator(
+    model: GraphDiscriminator, config: DiscriminatorTrainConfig, path: Path
+) -> None:
+    """Weights, degree histogram and config in one file (loads with weights_only)."""
+    import io
+
+    buffer = io.BytesIO()
+    torch.save(
+        {
+            "state_dict": model.state_dict(),
+            "deg": model.deg,
+            "node_dim": model.node_dim,
+            "config": json.dumps(to_dict(config)),
+        },
+        buffer,
+    )
+    write_atomic(path, buffer.getvalue())
+
+
+def load_discriminator(
+    path: str | Path,
+) -> tuple[GraphDiscriminator, DiscriminatorTrainConfig]:
+    """A discriminator saved by ``humanscene train discriminator`` (no code runs)."""
+    path = Path(path)
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such checkpoint") from None
+    except Exception as error:  # torch.load fails in many ways on a foreign file
+        raise InputError(f"{path}: not a readable checkpoint ({error})") from None
+    try:
+        config = from_dict(DiscriminatorTrainConfig, json.loads(data["config"]))
+        model = GraphDiscriminator(
+            data["deg"], int(data["node_dim"]), config=config.model
+        )
+        model.load_state_dict(data["state_dict"])
+    except (
+        KeyError,
+        TypeError,
+        RuntimeError,
+        ValueError,
+        json.JSONDecodeError,
+    ) as error:
+        raise InputError(
+            f"{path}: not a discriminator checkpoint of this humanscene ({error})"
+        ) from None
+    model.eval()
+    return model, config

@@ -1,0 +1,43 @@
+import pytest
+
+from humanscene.config import (
+    DiscriminatorTrainConfig,
+    apply_overrides,
+    load_config,
+    save_config,
+)
+from humanscene.errors import InputError
+
+
+def test_overrides_reach_nested_settings():
+    config = apply_overrides(
+        DiscriminatorTrainConfig(),
+        ["epochs=3", "graph.node_type=true", "model.head=[32]"],
+    )
+    assert config.epochs == 3 and config.graph.node_type is True
+    assert config.model.head == (32,)
+    assert DiscriminatorTrainConfig().epochs == 60  # the default is untouched
+
+
+@pytest.mark.parametrize(
+    ("item", "message"),
+    [
+        ("epochs", "key=value"),
+        ("nope=1", "no such setting"),
+        ("epochs.x=1", "not a group"),
+    ],
+)
+def test_bad_overrides_are_named(item, message):
+    with pytest.raises(InputError, match=message):
+        apply_overrides(DiscriminatorTrainConfig(), [item])
+
+
+def test_save_load_round_trip(tmp_path):
+    config = apply_overrides(
+        DiscriminatorTrainConfig(), ["lr=0.01", "graph.center=false"]
+    )
+    save_config(config, tmp_path / "config.json")
+    assert load_config(DiscriminatorTrainConfig, tmp_path / "config.json") == config
+    (tmp_path / "bad.json").write_text('{"type": "Other"}')
+    with pytest.raises(InputError, match="holds a Other config"):
+        load_config(DiscriminatorTrainConfig, tmp_path / "bad.json")
