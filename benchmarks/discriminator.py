@@ -74,15 +74,12 @@ def main() -> None:
     with torch.no_grad():
         forward_s = median_seconds(lambda: model(batch), args.repeats)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, batch {b}")
-    print(
-        f"build graphs from boxes + vertices: {b / build_s:8.0f} graphs/s ({build_s * 1000:.1f} ms)"
-    )
-    print(
-        f"forward + backward:                 {b / train_s:8.0f} graphs/s ({train_s * 1000:.1f} ms)"
-    )
-    print(
-        f"forward only:                       {b / forward_s:8.0f} graphs/s ({forward_s * 1000:.1f} ms)"
-    )
+    for name, seconds in (
+        ("build graphs from boxes + vertices", build_s),
+        ("forward + backward", train_s),
+        ("forward only", forward_s),
+    ):
+        print(f"{name + ':':36s}{b / seconds:8.0f} graphs/s ({seconds * 1000:.1f} ms)")
     if not args.no_compile:
         compiled = torch.compile(model, dynamic=True)
         start = time.perf_counter()
@@ -90,7 +87,7 @@ def main() -> None:
         compile_s = time.perf_counter() - start
         step_s = median_seconds(forward_backward(compiled), args.repeats)
         print(
-            f"forward + backward, compiled:       {b / step_s:8.0f} graphs/s "
+            f"{'forward + backward, compiled:':36s}{b / step_s:8.0f} graphs/s "
             f"({step_s * 1000:.1f} ms; compiling took {compile_s:.0f} s)"
         )
 

@@ -63,6 +63,8 @@ class DiscriminatorTrainConfig:
     """Adam weight decay."""
     seed: int = 0
     """Random seed (corruptions, initialisation, order)."""
+    augment: bool = True
+    """Move each training scene rigidly at random (turn about z, slide on the floor)."""
     eval_copies: int = 4
     """Corrupted copies of each test frame per corruption kind and magnitude."""
     compile: bool = True

@@ -62,3 +62,16 @@ def test_object_kinds_need_objects():
     assert corrupt(scene()[1:], 1, "overlap", 0.1, rng) is None
     boxes, kind, magnitude = random_corruption(human_only, 0, rng)
     assert kind in ("penetration", "floating") and magnitude in CORRUPTIONS[kind]
+
+
+def test_rigid_motion_keeps_the_scene_shape():
+    from humanscene.graph import build_scene_graph
+    from humanscene.train.corruptions import random_rigid_motion
+
+    boxes = scene()
+    moved = random_rigid_motion(boxes, np.random.default_rng(4))
+    assert not torch.allclose(moved.center, boxes.center)
+    assert torch.allclose(moved.center[:, 2], boxes.center[:, 2])  # heights stay
+    # distances between corners do not change, nor do normal crosses' z parts
+    a, b = build_scene_graph(boxes).edge_attr, build_scene_graph(moved).edge_attr
+    assert torch.allclose(a[:, :64], b[:, :64], atol=1e-5)

@@ -109,3 +109,16 @@ def random_corruption(
         out = corrupt(boxes, num_objects, kind, magnitude, rng)
         if out is not None:
             return out, kind, magnitude
+
+
+def random_rigid_motion(
+    boxes: Box3D, rng: np.random.Generator, shift: float = 1.0
+) -> Box3D:
+    """The scene turned about the vertical by a random angle and slid on the
+    floor by up to ``shift`` metres: the same scene, as plausible as before."""
+    transform = torch.eye(4, dtype=boxes.center.dtype)
+    transform[:3, :3] = rotation_z(
+        boxes.center.new_tensor(rng.uniform(-math.pi, math.pi))
+    )
+    transform[:2, 3] = boxes.center.new_tensor(rng.uniform(-shift, shift, 2))
+    return boxes.transform(transform)

@@ -37,7 +37,12 @@ from humanscene.graph.scene_graph import (
 )
 from humanscene.losses.adversarial import discriminator_loss
 from humanscene.models.discriminator import GraphDiscriminator
-from humanscene.train.corruptions import CORRUPTIONS, corrupt, random_corruption
+from humanscene.train.corruptions import (
+    CORRUPTIONS,
+    corrupt,
+    random_corruption,
+    random_rigid_motion,
+)
 
 CHECKPOINT = "discriminator.pt"
 
@@ -135,33 +140,43 @@ def roc_auc(real_scores: Tensor, fake_scores: Tensor) -> Tensor:
 
 class _PairLoader:
     """Batches of real graphs and a corrupted copy of each, with ``is_real``
-    labels: (Batch of 2n graphs, (2n,) bool)."""
+    labels: (Batch of 2n graphs, (2n,) bool).
 
-    def __init__(self, items, graph, batch_size: int, seed: int, shuffle: bool) -> None:
+    With ``augment``, every graph is first moved rigidly (turned about the
+    vertical, slid on the floor) at random.
+    """
+
+    def __init__(
+        self,
+        items,
+        graph,
+        batch_size: int,
+        seed: int,
+        shuffle: bool,
+        augment: bool = False,
+    ) -> None:
         self.items, self.graph, self.batch_size = items, graph, batch_size
         self.rng = np.random.default_rng(seed)
-        self.shuffle = shuffle
+        self.shuffle, self.augment = shuffle, augment
 
     def __len__(self) -> int:
         return -(-len(self.items) // self.batch_size)
 
+    def _moved(self, boxes: Box3D) -> Box3D:
+        return random_rigid_motion(boxes, self.rng) if self.augment else boxes
+
     def __iter__(self):
-        order = (
-            self.rng.permutation(len(self.items))
-            if self.shuffle
-            else np.arange(len(self.items))
-        )
-        for start in range(0, len(order), self.batch_size):
+        count = len(self.items)
+        order = self.rng.permutation(count) if self.shuffle else np.arange(count)
+        for start in range(0, count, self.batch_size):
             chosen = [self.items[i] for i in order[start : start + self.batch_size]]
-            real = [make_graph(item, item.boxes, self.graph) for item in chosen]
-            fake = [
-                make_graph(
-                    item,
-                    random_corruption(item.boxes, item.num_objects, self.rng)[0],
-                    self.graph,
-                )
-                for item in chosen
+            real = [
+                make_graph(item, self._moved(item.boxes), self.graph) for item in chosen
             ]
+            fake = []
+            for item in chosen:
+                boxes = random_corruption(item.boxes, item.num_objects, self.rng)[0]
+                fake.append(make_graph(item, self._moved(boxes), self.graph))
             labels = torch.tensor([True] * len(real) + [False] * len(fake))
             yield Batch.from_data_list(real + fake), labels
 
@@ -260,7 +275,7 @@ def run_train_discriminator(
     trainer.fit(
         module,
         train_dataloaders=_PairLoader(
-            splits["train"], graph, config.batch_size, config.seed, True
+            splits["train"], graph, config.batch_size, config.seed, True, config.augment
         ),
         val_dataloaders=_PairLoader(splits["val"], graph, 512, config.seed + 1, False),
     )
