@@ -258,6 +258,9 @@ def run_train_discriminator(
     train_graphs = [make_graph(item, item.boxes, graph) for item in splits["train"]]
     module = DiscriminatorModule(config, degree_histogram(train_graphs))
     save_config(config, out / "config.json")
+    train_loader = _PairLoader(
+        splits["train"], graph, config.batch_size, config.seed, True, config.augment
+    )
     trainer = L.Trainer(
         max_epochs=config.epochs,
         accelerator="auto",
@@ -269,14 +272,12 @@ def run_train_discriminator(
         enable_checkpointing=False,
         enable_progress_bar=progress,
         enable_model_summary=False,
-        log_every_n_steps=5,
+        log_every_n_steps=min(5, len(train_loader)),
         deterministic=True,
     )
     trainer.fit(
         module,
-        train_dataloaders=_PairLoader(
-            splits["train"], graph, config.batch_size, config.seed, True, config.augment
-        ),
+        train_dataloaders=train_loader,
         val_dataloaders=_PairLoader(splits["val"], graph, 512, config.seed + 1, False),
     )
     model = module.model.cpu()
