@@ -31,6 +31,7 @@ format: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/body_model.py
 	$(PY) benchmarks/synth.py
+	$(PY) benchmarks/discriminator.py
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache .ruff_cache

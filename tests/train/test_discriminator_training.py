@@ -52,34 +52,16 @@ def test_bad_checkpoints_and_cli_errors(tmp_path, capsys):
     torch.save({"state_dict": {}}, tmp_path / "other.pt")
     with pytest.raises(InputError, match="not a discriminator checkpoint"):
         load_discriminator(tmp_path / "other.pt")
-    assert (
-        main(
-            [
-                "train",
-                "discriminator",
-                "--data",
-                str(tmp_path),
-                "--out",
-                str(tmp_path / "r"),
-            ]
-        )
-        == 2
-    )
-    assert (
-        main(
-            [
-                "train",
-                "discriminator",
-                "--data",
-                str(tmp_path),
-                "--out",
-                str(tmp_path / "r"),
-                "--set",
-                "bogus=1",
-            ]
-        )
-        == 2
-    )
+    command = [
+        "train",
+        "discriminator",
+        "--data",
+        str(tmp_path),
+        "--out",
+        str(tmp_path / "r"),
+    ]
+    assert main(command) == 2
+    assert main([*command, "--set", "bogus=1"]) == 2
     err = capsys.readouterr().err
     assert (
         "no splits.json" in err and "no such setting" in err and "Traceback" not in err

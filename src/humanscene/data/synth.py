@@ -106,9 +106,13 @@ class SynthDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self.frames)
 
+    def scene(self, index: int) -> Scene:
+        """Only the ground-truth Scene of a frame (no image or masks read)."""
+        return Scene.load(self.frames[index] / "scene.json")
+
     def __getitem__(self, index: int) -> FrameSample:
         folder = self.frames[index]
-        scene = Scene.load(folder / "scene.json")
+        scene = self.scene(index)
         image = torch.from_numpy(read_rgb(folder / "rgb.png").copy())
         if tuple(image.shape[:2]) != (scene.camera.height, scene.camera.width):
             raise InputError(

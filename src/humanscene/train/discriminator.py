@@ -57,10 +57,9 @@ class SceneBoxes:
 
 
 def frame_boxes(
-    dataset, body, method: str = "plane", batch_size: int = 64
+    scenes: list, body, method: str = "plane", batch_size: int = 64
 ) -> list[SceneBoxes]:
-    """Every frame of a dataset (one human each) as its P boxes."""
-    scenes = [dataset[i].scene for i in range(len(dataset))]
+    """Scenes (one human each) as their P boxes."""
     out = []
     for start in range(0, len(scenes), batch_size):
         chunk = scenes[start : start + batch_size]
@@ -250,10 +249,11 @@ def run_train_discriminator(
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(config.seed)
     body = load_body_model("anny")
-    splits = {
-        name: frame_boxes(SynthDataset(data, name), body, config.graph.segment_box)
-        for name in ("train", "val", "test")
-    }
+    splits = {}
+    for name in ("train", "val", "test"):
+        dataset = SynthDataset(data, name)
+        scenes = [dataset.scene(i) for i in range(len(dataset))]
+        splits[name] = frame_boxes(scenes, body, config.graph.segment_box)
     graph = config.graph
     train_graphs = [make_graph(item, item.boxes, graph) for item in splits["train"]]
     module = DiscriminatorModule(config, degree_histogram(train_graphs))
