@@ -146,3 +146,20 @@ def test_segment_box_gradient_is_finite_for_isotropic_clouds():
     assert torch.allclose(box.size, torch.full((3,), 2.0))
     box.corners().square().sum().backward()
     assert torch.isfinite(cube.grad).all()
+
+
+def test_box_faces_cover_the_surface_facing_outward():
+    from humanscene.geometry.boxes import BOX_FACES
+
+    box = Box3D.from_yaw(
+        torch.tensor([1.0, 2.0, 0.5]), torch.tensor([2.0, 1.0, 0.6]), 0.7
+    )
+    corners = box.corners()
+    triangles = corners[BOX_FACES]  # (12, 3, 3)
+    normals = torch.linalg.cross(
+        triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]
+    )
+    outward = triangles.mean(1) - box.center
+    assert ((normals * outward).sum(-1) > 0).all()
+    area = normals.norm(dim=-1).sum() / 2
+    assert float(area) == pytest.approx(2 * (2 * 1 + 2 * 0.6 + 1 * 0.6), rel=1e-5)

@@ -35,17 +35,13 @@ import torch
 from humanscene.data.images import read_rgb
 from humanscene.data.synth import FrameSample
 from humanscene.errors import InputError
-from humanscene.geometry.boxes import Box3D
+from humanscene.geometry.boxes import BOX_FACES, Box3D
 from humanscene.geometry.rotations import axis_angle_to_matrix
 from humanscene.geometry.transforms import projected_box, world_to_camera
 from humanscene.scene import Camera, Human, Scene, SceneObject
 
 # The paper's split (SPEC §10): these scenes are held out for testing.
 PROX_TEST_SCENES = ("N3OpenArea", "MPH1Library", "MPH16")
-_BOX_FACES = torch.tensor(
-    [[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6], [0, 3, 7], [0, 7, 4],
-     [1, 5, 6], [1, 6, 2], [0, 4, 5], [0, 5, 1], [3, 2, 6], [3, 6, 7]]
-)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -238,7 +234,7 @@ class ProxDataset(torch.utils.data.Dataset):
                     f"{path}: object {i} needs category, centroid, basis and "
                     f"coeffs ({error})"
                 ) from None
-            box2d = self._image_box(box.corners(), _BOX_FACES, camera)
+            box2d = self._image_box(box.corners(), BOX_FACES, camera)
             if box2d is not None:
                 objects.append(SceneObject(str(category), box, box2d))
         return objects

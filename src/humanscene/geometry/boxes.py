@@ -31,6 +31,17 @@ CORNER_SIGNS = torch.tensor(
     ],
     dtype=torch.float64,
 )
+# The box surface as 12 outward-facing triangles over the corners above.
+BOX_FACES = torch.tensor(
+    [
+        [0, 1, 2], [0, 2, 3],  # top
+        [4, 6, 5], [4, 7, 6],  # bottom
+        [0, 3, 7], [0, 7, 4],  # +x
+        [1, 5, 6], [1, 6, 2],  # -x
+        [0, 4, 5], [0, 5, 1],  # +y
+        [3, 2, 6], [3, 6, 7],  # -y
+    ]
+)  # fmt: skip
 # SPEC §1: outward face normals +x, -x, +y, -y, +z, -z as signed box axes.
 FACE_AXES = (0, 0, 1, 1, 2, 2)
 FACE_SIGNS = torch.tensor([1, -1, 1, -1, 1, -1], dtype=torch.float64)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from humanscene.geometry.boxes import BOX_FACES
 from humanscene.render.renderer import Light, Renderer, RenderMesh, View
 from humanscene.scene import Scene, SceneObject
 
@@ -16,10 +17,6 @@ CATEGORY_COLORS = {
 HUMAN_COLOR = (0.95, 0.6, 0.45)
 OTHER_COLOR = (0.7, 0.7, 0.7)
 BACKGROUND = np.array([235, 235, 240], dtype=np.uint8)
-_BOX_FACES = np.array(
-    [[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6], [0, 3, 7], [0, 7, 4],
-     [1, 5, 6], [1, 6, 2], [0, 4, 5], [0, 5, 1], [3, 2, 6], [3, 6, 7]]
-)  # fmt: skip
 
 
 def object_mesh(obj: SceneObject) -> tuple[np.ndarray, np.ndarray]:
@@ -38,7 +35,7 @@ def object_mesh(obj: SceneObject) -> tuple[np.ndarray, np.ndarray]:
         )
         vertices, faces, _ = piece.mesh()
         return vertices @ transform[:3, :3].T + transform[:3, 3], faces
-    return obj.box.corners().double().numpy(), _BOX_FACES
+    return obj.box.corners().double().numpy(), BOX_FACES.numpy()
 
 
 def scene_meshes(scene: Scene, body=None) -> list[RenderMesh]:

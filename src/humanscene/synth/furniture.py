@@ -18,24 +18,7 @@ import numpy as np
 import torch
 
 from humanscene.constants import SIZE_PRIORS, SIZE_SPREAD
-from humanscene.geometry.boxes import Box3D
-
-# Box mesh: the 8 corners in Box3D order and 12 outward-facing triangles.
-_BOX_FACES = np.array(
-    [
-        [0, 1, 2], [0, 2, 3],  # top
-        [4, 6, 5], [4, 7, 6],  # bottom
-        [0, 3, 7], [0, 7, 4],  # +x
-        [1, 5, 6], [1, 6, 2],  # -x
-        [0, 4, 5], [0, 5, 1],  # +y
-        [3, 2, 6], [3, 6, 7],  # -y
-    ]
-)  # fmt: skip
-_CORNER_SIGNS = np.array(
-    [[1, 1, 1], [-1, 1, 1], [-1, -1, 1], [1, -1, 1],
-     [1, 1, -1], [-1, 1, -1], [-1, -1, -1], [1, -1, -1]],
-    dtype=float,
-)  # fmt: skip
+from humanscene.geometry.boxes import BOX_FACES, CORNER_SIGNS, Box3D
 
 
 @dataclass
@@ -148,9 +131,10 @@ class Furniture:
         Returns:
             vertices (8P, 3), faces (12P, 3), and the part index of each face.
         """
-        vertices = [p.center + _CORNER_SIGNS * p.size / 2 for p in self.parts]
-        faces = [_BOX_FACES + 8 * i for i in range(len(self.parts))]
-        owner = [i for i in range(len(self.parts)) for _ in range(len(_BOX_FACES))]
+        signs, triangles = CORNER_SIGNS.numpy(), BOX_FACES.numpy()
+        vertices = [p.center + signs * p.size / 2 for p in self.parts]
+        faces = [triangles + 8 * i for i in range(len(self.parts))]
+        owner = [i for i in range(len(self.parts)) for _ in range(len(triangles))]
         return np.concatenate(vertices), np.concatenate(faces), owner
 
 
