@@ -48,6 +48,24 @@ class DiscriminatorConfig:
 
 
 @dataclass
+class ObjectNetConfig:
+    """ObjectNet (SPEC §6); the defaults are the paper's configuration."""
+
+    backbone: str = "resnet34"
+    """Image trunk: "resnet34" (paper) or "resnet18" (light)."""
+    crop_size: int = 256
+    """Side of the square object crops, pixels (paper 256)."""
+    mask: bool = False
+    """Feed the occlusion mask (the paper's +mask); off is the Total3D baseline."""
+    relation: bool = True
+    """Add RelationNet features over the frame's objects."""
+    head_hidden: int = 128
+    """Hidden width of each head."""
+    dropout: float = 0.5
+    """Dropout in the heads."""
+
+
+@dataclass
 class DiscriminatorTrainConfig:
     """The standalone plausibility check (``humanscene train discriminator``)."""
 

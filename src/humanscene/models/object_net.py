@@ -1,0 +1,127 @@
+"""ObjectNet: Total3D's object detection network with occlusion masks (SPEC §6).
+
+Per object: the crop of its 2D box through a ResNet trunk, pooled to 2x2 (512 x
+4 = 2048 numbers; at S = 256 this is the 7x7 stride-1 average pool of the
+paper); with ``mask``, its occlusion mask (amodal mask minus the person)
+through a small CNN, added to those features; with ``relation``, RelationNet
+features over the frame's objects, added; then the category one-hot and four
+heads (FC 128, LeakyReLU 0.2, Dropout 0.5, FC): size, yaw bins, distance
+bins, 2D offset. :mod:`humanscene.models.object_boxes` turns the outputs into
+world-frame boxes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from torch import Tensor, nn
+
+from humanscene.config import ObjectNetConfig
+from humanscene.constants import OBJECT_CATEGORIES
+from humanscene.models.backbones import ResNetTrunk
+from humanscene.models.object_boxes import DISTANCE_BINS, YAW_BINS, BoxParams
+from humanscene.models.relation import RelationNet
+
+FEATURE_DIM = 2048
+
+
+def _head(in_dim: int, out_dim: int, hidden: int, dropout: float) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Linear(in_dim, hidden),
+        nn.LeakyReLU(0.2),
+        nn.Dropout(dropout),
+        nn.Linear(hidden, out_dim),
+    )
+
+
+class MaskEncoder(nn.Module):
+    """A small CNN for the (K, 1, S, S) occlusion mask -> (K, 2048)."""
+
+    def __init__(self, out_dim: int = FEATURE_DIM) -> None:
+        super().__init__()
+        layers, width = [], 1
+        for channels in (16, 32, 64, 128):
+            layers += [
+                nn.Conv2d(width, channels, 3, stride=2, padding=1),
+                nn.BatchNorm2d(channels),
+                nn.ReLU(),
+            ]
+            width = channels
+        self.convs = nn.Sequential(*layers, nn.AdaptiveAvgPool2d(2), nn.Flatten())
+        self.fc = nn.Linear(128 * 4, out_dim)
+
+    def forward(self, masks: Tensor) -> Tensor:
+        return self.fc(self.convs(masks))
+
+
+class ObjectNet(nn.Module):
+    """3D boxes of a frame's objects from their crops.
+
+    Args:
+        config: backbone, crop size, ``mask`` and ``relation`` switches.
+        backbone_weights: optional local torchvision weights for the trunk.
+    """
+
+    def __init__(
+        self,
+        config: ObjectNetConfig | None = None,
+        backbone_weights: str | Path | None = None,
+    ) -> None:
+        super().__init__()
+        config = config or ObjectNetConfig()
+        self.config = config
+        self.trunk = ResNetTrunk(config.backbone, backbone_weights)
+        if self.trunk.out_channels * 4 != FEATURE_DIM:
+            raise ValueError(
+                f"{config.backbone}: ObjectNet needs a 512-channel trunk (resnet18/34)"
+            )
+        self.pool = (
+            nn.AvgPool2d(7, stride=1)
+            if config.crop_size == 256
+            else nn.AdaptiveAvgPool2d(2)
+        )
+        self.mask_encoder = MaskEncoder() if config.mask else None
+        self.relation = RelationNet(FEATURE_DIM) if config.relation else None
+        in_dim = FEATURE_DIM + len(OBJECT_CATEGORIES)
+        hidden, dropout = config.head_hidden, config.dropout
+        self.size_head = _head(in_dim, 3, hidden, dropout)
+        self.yaw_head = _head(in_dim, 2 * YAW_BINS, hidden, dropout)
+        self.distance_head = _head(in_dim, 2 * DISTANCE_BINS, hidden, dropout)
+        self.offset_head = _head(in_dim, 2, hidden, dropout)
+
+    def forward(
+        self,
+        crops: Tensor,
+        masks: Tensor | None,
+        boxes2d: Tensor,
+        categories: Tensor,
+        groups: Tensor,
+    ) -> BoxParams:
+        """Head outputs for K objects.
+
+        Args:
+            crops: (K, 3, S, S) normalised image crops.
+            masks: (K, 1, S, S) occlusion masks, or None without ``mask``.
+            boxes2d: (K, 4) the crops' image boxes.
+            categories: (K,) indices into ``OBJECT_CATEGORIES``.
+            groups: (K,) frame index of each object (relations stay in a frame).
+        """
+        features = self.pool(self.trunk(crops)).flatten(1)
+        if self.mask_encoder is not None:
+            if masks is None:
+                raise ValueError("this ObjectNet uses occlusion masks; pass masks")
+            features = features + self.mask_encoder(masks.to(features.dtype))
+        if self.relation is not None:
+            features = features + self.relation(features, boxes2d, groups)
+        one_hot = nn.functional.one_hot(categories, len(OBJECT_CATEGORIES)).to(features)
+        x = torch.cat([features, one_hot], dim=1)
+        yaw, distance = self.yaw_head(x), self.distance_head(x)
+        return BoxParams(
+            size_delta=self.size_head(x),
+            yaw_logits=yaw[:, :YAW_BINS],
+            yaw_residual=yaw[:, YAW_BINS:],
+            distance_logits=distance[:, :DISTANCE_BINS],
+            distance_residual=distance[:, DISTANCE_BINS:],
+            offset=self.offset_head(x),
+        )

@@ -1,0 +1,43 @@
+import torch
+
+from humanscene.data.crops import (
+    IMAGENET_MEAN,
+    IMAGENET_STD,
+    box_masks,
+    crop_images,
+    crop_masks,
+    jitter_boxes,
+    occlusion_masks,
+)
+
+
+def test_crops_resample_the_box():
+    image = torch.zeros(1, 3, 40, 60)
+    image[0, 0, 9:21, 29:51] = 1.0  # a red block, a pixel beyond the box
+    crops = crop_images(
+        image, torch.tensor([[30.0, 10, 50, 20]]), torch.tensor([0]), 16
+    )
+    mean, std = torch.tensor(IMAGENET_MEAN), torch.tensor(IMAGENET_STD)
+    pixels = crops[0] * std[:, None, None] + mean[:, None, None]
+    assert crops.shape == (1, 3, 16, 16)
+    assert torch.allclose(pixels[0], torch.ones(16, 16), atol=1e-5)
+    assert torch.allclose(pixels[1], torch.zeros(16, 16), atol=1e-5)
+
+
+def test_masks_jitter_and_occlusion(rng):
+    box = torch.tensor([[2.0, 3.0, 6.0, 8.0]])
+    filled = box_masks(box, 10, 10)
+    assert filled.sum() == 4 * 5 and filled[0, 3, 2] and not filled[0, 8, 2]
+    inner = torch.tensor([[3.0, 4.0, 5.0, 7.0]])  # a pixel inside: no edge blending
+    assert torch.allclose(crop_masks(filled, inner, 8), torch.ones(1, 1, 8, 8))
+    person = torch.zeros(10, 10, dtype=torch.bool)
+    person[:, :4] = True
+    assert occlusion_masks(filled, person).sum() == 2 * 5
+    many = torch.tensor([[10.0, 10, 50, 40]]).repeat(100, 1)
+    moved = jitter_boxes(many, 64, 48, scale=0.2, shift=0.1, generator=rng)
+    assert not torch.allclose(moved, many)
+    assert (
+        (moved >= 0).all() and (moved[:, 2] <= 64).all() and (moved[:, 3] <= 48).all()
+    )
+    width = moved[:, 2] - moved[:, 0]
+    assert width.min() > 30 and width.max() <= 40 * 1.2 + 1e-4
