@@ -63,26 +63,68 @@ def run_synth_command(args: argparse.Namespace) -> int:
 
 def run_train_command(args: argparse.Namespace) -> int:
     """``humanscene train <module>``: train and report."""
-    from humanscene.config import DiscriminatorTrainConfig, apply_overrides, load_config
+    from humanscene.config import (
+        PRESETS,
+        DiscriminatorTrainConfig,
+        ObjectTrainConfig,
+        apply_overrides,
+        load_config,
+    )
 
-    if args.module != "discriminator":
+    kinds = {"discriminator": DiscriminatorTrainConfig, "object": ObjectTrainConfig}
+    if args.module not in kinds:
         raise InputError(
-            f"train {args.module}: not available yet; train discriminator is"
+            f"train {args.module}: not available yet; try one of {list(kinds)}"
         )
-    from humanscene.train.discriminator import (
-        auc_table_markdown,
-        run_train_discriminator,
+    cls = kinds[args.module]
+    config = load_config(cls, args.config) if args.config else cls()
+    if args.preset:
+        if args.module != "object":
+            raise InputError("--preset applies to train object")
+        config = apply_overrides(config, PRESETS[args.preset])
+    config = apply_overrides(config, args.set)
+    if args.module == "discriminator":
+        from humanscene.train.discriminator import (
+            auc_table_markdown,
+            run_train_discriminator,
+        )
+
+        metrics = run_train_discriminator(args.data, args.out, config)
+        print(auc_table_markdown(metrics), end="")
+        print(f"wrote {args.out}/discriminator.pt, metrics.json, auc.md")
+        return 0
+    from humanscene.train.object import metrics_markdown, run_train_object
+
+    metrics = run_train_object(args.data, args.out, config, resume=args.resume)
+    print(metrics_markdown(metrics), end="")
+    print(f"wrote {args.out}/objectnet.pt, metrics.json, metrics.md")
+    return 0
+
+
+def run_eval_command(args: argparse.Namespace) -> int:
+    """``humanscene eval object``: metrics of a checkpoint on a split."""
+    import json
+
+    from humanscene.body import load_body_model
+    from humanscene.files import write_atomic
+    from humanscene.train.object import (
+        ObjectFrames,
+        evaluate_object_net,
+        load_object_net,
+        metrics_markdown,
     )
 
-    config = (
-        load_config(DiscriminatorTrainConfig, args.config)
-        if args.config
-        else DiscriminatorTrainConfig()
-    )
-    config = apply_overrides(config, args.set)
-    metrics = run_train_discriminator(args.data, args.out, config)
-    print(auc_table_markdown(metrics), end="")
-    print(f"wrote {args.out}/discriminator.pt, metrics.json, auc.md")
+    if args.ckpt is None:
+        raise InputError(
+            "eval object needs --ckpt RUN/objectnet.pt (shipped default weights "
+            "come with the reconstructor)"
+        )
+    net = load_object_net(args.ckpt)
+    frames = ObjectFrames(args.data, args.split, load_body_model("anny"))
+    metrics = evaluate_object_net(net, frames)
+    write_atomic(f"{args.out}/metrics.json", json.dumps(metrics, indent=1))
+    write_atomic(f"{args.out}/metrics.md", metrics_markdown(metrics))
+    print(metrics_markdown(metrics), end="")
     return 0
 
 
@@ -124,9 +166,27 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--out", required=True, help="run folder")
     train.add_argument("--config", help="a config.json to start from")
     train.add_argument(
+        "--preset",
+        choices=["paper", "light"],
+        help="train object: a named configuration",
+    )
+    train.add_argument(
+        "--resume", action="store_true", help="continue from RUN/checkpoints/last.ckpt"
+    )
+    train.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="edit a setting"
     )
     train.set_defaults(handler=run_train_command)
+
+    evaluate = commands.add_parser("eval", help="evaluate a module on a split")
+    evaluate.add_argument("module", choices=["object"])
+    evaluate.add_argument("--data", required=True, help="dataset folder")
+    evaluate.add_argument("--split", default="test")
+    evaluate.add_argument("--ckpt", help="checkpoint (RUN/objectnet.pt)")
+    evaluate.add_argument(
+        "--out", required=True, help="folder for metrics.json, metrics.md"
+    )
+    evaluate.set_defaults(handler=run_eval_command)
     return parser
 
 

@@ -89,6 +89,57 @@ class DiscriminatorTrainConfig:
     """torch.compile the discriminator: about 40 s once, then about 2x faster steps."""
 
 
+@dataclass
+class ObjectTrainConfig:
+    """ObjectNet training (``humanscene train object``); weights from the paper."""
+
+    model: ObjectNetConfig = field(default_factory=ObjectNetConfig)
+    graph: GraphConfig = field(default_factory=GraphConfig)
+    discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+    gan: bool = False
+    """Train the graph discriminator alongside (fake: predicted objects, true human)."""
+    lambda_size: float = 1.0
+    """Weight of the size term."""
+    lambda_ori: float = 1.0
+    """Weight of the orientation terms (yaw bin + residual)."""
+    lambda_centroid: float = 1.0
+    """Weight of the centroid terms (distance bin + residual, 2D offset)."""
+    residual_ratio: float = 10.0
+    """Factor on the bin-residual terms (Total3D's cls_reg_ratio)."""
+    lambda_gen: float = 0.1
+    """Weight of the non-saturating generator term."""
+    lambda_disc: float = 0.1
+    """Weight of the discriminator loss."""
+    loss_scale: float = 100.0
+    """The total object loss is scaled by this (paper)."""
+    lr: float = 1e-4
+    """Adam learning rate of ObjectNet (paper)."""
+    disc_lr: float = 1e-4
+    """Adam learning rate of the discriminator."""
+    epochs: int = 10
+    """Passes over the training frames."""
+    frames_per_batch: int = 8
+    """Frames per batch (all their objects go in together)."""
+    minutes: float = 0.0
+    """Stop training after this many minutes (0: no limit); for equal budgets."""
+    augment_scale: float = 0.1
+    """Crop boxes are rescaled by up to this share in training."""
+    augment_shift: float = 0.1
+    """Crop boxes move by up to this share of their size in training."""
+    precision: str = "bf16-mixed"
+    """Lightning precision: "bf16-mixed" (fast on CPUs with AMX and on GPUs) or "32"."""
+    seed: int = 0
+    """Random seed."""
+
+
+PRESETS = {
+    "paper": [],
+    "light": ["model.backbone=resnet18", "model.crop_size=128"],
+}
+"""Named groups of settings for ``--preset``: the paper's ObjectNet, and a
+lighter one for CPUs (ResNet-18 at 128 px)."""
+
+
 def to_dict(config) -> dict:
     return dataclasses.asdict(config)
 

@@ -1,0 +1,150 @@
+import json
+
+import pytest
+import torch
+
+from humanscene.cli import main
+from humanscene.config import ObjectTrainConfig, apply_overrides
+from humanscene.errors import InputError
+from humanscene.graph import degree_histogram
+from humanscene.train.object import (
+    ObjectFrames,
+    ObjectModule,
+    collate,
+    frame_graphs,
+    load_object_net,
+    network_inputs,
+    run_train_object,
+)
+
+TINY = [
+    "model.backbone=resnet18",
+    "model.crop_size=64",
+    "precision=32",
+    "frames_per_batch=3",
+]
+
+
+@pytest.fixture(scope="module")
+def frames(synth_root, anny_body):
+    return ObjectFrames(synth_root, "all", anny_body)
+
+
+def tiny(*extra) -> ObjectTrainConfig:
+    return apply_overrides(ObjectTrainConfig(), [*TINY, *extra])
+
+
+def test_a_few_steps_on_one_batch_lower_the_loss(frames):
+    torch.manual_seed(0)
+    # no dropout: every step sees the same loss function (batch norm in train mode)
+    module = ObjectModule(tiny("model.mask=true", "model.dropout=0"))
+    batch = collate([frames[i] for i in range(3)])
+    optimizer = torch.optim.Adam(module.net.parameters(), lr=1e-4)  # the paper's
+    module.net.train()
+    losses = []
+    for _ in range(5):
+        loss, _, _ = module.object_loss(batch, batch.boxes2d)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(float(loss))
+    assert losses[-1] < 0.8 * losses[0], losses
+
+
+def test_mask_switch_feeds_occlusion_masks(frames):
+    batch = collate([frames[0]])
+    plain, masked = ObjectModule(tiny()), ObjectModule(tiny("model.mask=true"))
+    assert network_inputs(plain.net, batch, batch.boxes2d)[1] is None
+    masks = network_inputs(masked.net, batch, batch.boxes2d)[1]
+    assert masks.shape == (len(batch.boxes2d), 1, 64, 64) and masks.max() > 0
+    assert plain.net.mask_encoder is None and masked.net.mask_encoder is not None
+
+
+def test_gan_switch_adds_a_generator_gradient(frames):
+    batch = collate([frames[i] for i in range(3)])
+    graphs = frame_graphs(batch.gt, batch, ObjectTrainConfig().graph, False)
+    with_gan = ObjectModule(tiny("gan=true"), degree_histogram(graphs))
+    assert (
+        with_gan.discriminator is not None
+        and ObjectModule(tiny()).discriminator is None
+    )
+    with_gan.net.eval()  # no dropout: the same object loss twice
+    loss, pred, _ = with_gan.object_loss(batch, batch.boxes2d)
+    loss.backward(retain_graph=True)
+    plain_grad = with_gan.net.size_head[-1].weight.grad.clone()
+    with_gan.net.zero_grad()
+    real, fake = with_gan.adversarial_graphs(pred, batch, batch.boxes2d)
+    from torch_geometric.data import Batch
+
+    from humanscene.losses import generator_loss
+
+    logits = with_gan.discriminator(Batch.from_data_list(real + fake))
+    (loss + generator_loss(logits[len(real) :])).backward()
+    assert not torch.allclose(with_gan.net.size_head[-1].weight.grad, plain_grad)
+
+
+def test_a_short_run_resumes_and_reloads(synth_root, tmp_path, capsys):
+    config = tiny("epochs=1", "gan=true", "model.mask=true")
+    metrics = run_train_object(synth_root, tmp_path, config, progress=False)
+    for key in (
+        "iou3d",
+        "iou_bev",
+        "iou_2d",
+        "per_category",
+        "size_error",
+        "yaw_error",
+        "center_error",
+    ):
+        assert key in metrics
+    assert 0 <= metrics["iou3d"] <= 1 and metrics["objects"] > 0
+    assert (tmp_path / "checkpoints" / "last.ckpt").exists()
+    assert (
+        json.loads((tmp_path / "metrics.json").read_text())["objects"]
+        == metrics["objects"]
+    )
+    resumed = run_train_object(
+        synth_root,
+        tmp_path,
+        apply_overrides(config, ["epochs=2"]),
+        resume=True,
+        progress=False,
+    )
+    assert resumed["epochs_run"] == 2
+    net = load_object_net(tmp_path / "objectnet.pt")
+    assert net.config.mask and net.config.crop_size == 64
+    out = tmp_path / "eval"
+    assert (
+        main(
+            [
+                "eval",
+                "object",
+                "--data",
+                str(synth_root),
+                "--split",
+                "test",
+                "--ckpt",
+                str(tmp_path / "objectnet.pt"),
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    assert (
+        json.loads((out / "metrics.json").read_text())["objects"] == metrics["objects"]
+    )
+    assert "| all |" in capsys.readouterr().out
+
+
+def test_bad_inputs_give_clear_errors(synth_root, tmp_path, capsys):
+    with pytest.raises(InputError, match="nothing to resume"):
+        run_train_object(
+            synth_root, tmp_path / "new", tiny(), resume=True, progress=False
+        )
+    (tmp_path / "junk.pt").write_bytes(b"x")
+    with pytest.raises(InputError, match="not a readable checkpoint"):
+        load_object_net(tmp_path / "junk.pt")
+    assert (
+        main(["eval", "object", "--data", str(synth_root), "--out", str(tmp_path)]) == 2
+    )
+    assert "needs --ckpt" in capsys.readouterr().err
