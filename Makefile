@@ -32,6 +32,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/body_model.py
 	$(PY) benchmarks/synth.py
 	$(PY) benchmarks/discriminator.py
+	$(PY) benchmarks/object_net.py
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache .ruff_cache
