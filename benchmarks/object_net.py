@@ -13,7 +13,7 @@ import time
 
 import torch
 
-from humanscene.config import PRESETS, ObjectTrainConfig, apply_overrides
+from humanscene.config import ObjectTrainConfig, apply_overrides, apply_preset
 from humanscene.data.crops import crop_images, crop_masks
 from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet
@@ -36,7 +36,7 @@ def main() -> None:
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, {k} objects")
     for name in ("paper", "light"):
         config = apply_overrides(
-            ObjectTrainConfig(), [*PRESETS[name], "model.mask=true"]
+            apply_preset(ObjectTrainConfig(), name), ["model.mask=true"]
         ).model
         net = ObjectNet(config).eval().to(memory_format=torch.channels_last)
         for precision in ("float32", "bf16"):
@@ -49,7 +49,7 @@ def main() -> None:
                     crops = crop_images(image, boxes, frames, config.crop_size)
                     crops = crops.contiguous(memory_format=torch.channels_last)
                     occlusion = crop_masks(masks, boxes, config.crop_size)
-                    out = net(crops, occlusion, boxes, categories, frames)
+                    out = net(crops, occlusion, boxes, categories, frames, camera_k)
                     decode_boxes(out, boxes, categories, camera_k, pose)
 
             frame()

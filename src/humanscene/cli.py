@@ -64,64 +64,93 @@ def run_synth_command(args: argparse.Namespace) -> int:
 def run_train_command(args: argparse.Namespace) -> int:
     """``humanscene train <module>``: train and report."""
     from humanscene.config import (
-        PRESETS,
         DiscriminatorTrainConfig,
+        HumanTrainConfig,
         ObjectTrainConfig,
         apply_overrides,
+        apply_preset,
         load_config,
     )
 
-    kinds = {"discriminator": DiscriminatorTrainConfig, "object": ObjectTrainConfig}
-    if args.module not in kinds:
-        raise InputError(
-            f"train {args.module}: not available yet; try one of {list(kinds)}"
-        )
+    kinds = {
+        "discriminator": DiscriminatorTrainConfig,
+        "object": ObjectTrainConfig,
+        "human": HumanTrainConfig,
+    }
     cls = kinds[args.module]
     config = load_config(cls, args.config) if args.config else cls()
     if args.preset:
-        if args.module != "object":
-            raise InputError("--preset applies to train object")
-        config = apply_overrides(config, PRESETS[args.preset])
+        if args.module == "discriminator":
+            raise InputError("--preset applies to train object and train human")
+        config = apply_preset(config, args.preset)
     config = apply_overrides(config, args.set)
+    progress = sys.stderr.isatty()
     if args.module == "discriminator":
         from humanscene.train.discriminator import (
             auc_table_markdown,
             run_train_discriminator,
         )
 
-        metrics = run_train_discriminator(args.data, args.out, config)
+        metrics = run_train_discriminator(args.data, args.out, config, progress)
         print(auc_table_markdown(metrics), end="")
         print(f"wrote {args.out}/discriminator.pt, metrics.json, auc.md")
         return 0
-    from humanscene.train.object import metrics_markdown, run_train_object
+    if args.module == "object":
+        from humanscene.train.object import (
+            MODEL_FILE,
+            metrics_markdown,
+            run_train_object,
+        )
 
-    metrics = run_train_object(args.data, args.out, config, resume=args.resume)
+        run = run_train_object
+    else:
+        from humanscene.train.human import MODEL_FILE, metrics_markdown, run_train_human
+
+        run = run_train_human
+    metrics = run(args.data, args.out, config, resume=args.resume, progress=progress)
     print(metrics_markdown(metrics), end="")
-    print(f"wrote {args.out}/objectnet.pt, metrics.json, metrics.md")
+    print(f"wrote {args.out}/{MODEL_FILE}, metrics.json, metrics.md")
     return 0
 
 
 def run_eval_command(args: argparse.Namespace) -> int:
-    """``humanscene eval object``: metrics of a checkpoint on a split."""
+    """``humanscene eval object|human``: metrics of a checkpoint on a split."""
     import json
 
-    from humanscene.body import load_body_model
     from humanscene.files import write_atomic
-    from humanscene.train.object import (
-        ObjectFrames,
-        evaluate_object_net,
-        load_object_net,
-        metrics_markdown,
-    )
 
     if args.ckpt is None:
         raise InputError(
-            "eval object needs --ckpt RUN/objectnet.pt (shipped default weights "
-            "come with the reconstructor)"
+            f"eval {args.module} needs --ckpt RUN/"
+            f"{'objectnet' if args.module == 'object' else 'humannet'}.pt "
+            "(shipped default weights come with the reconstructor)"
         )
-    net = load_object_net(args.ckpt)
-    frames = ObjectFrames(args.data, args.split, load_body_model("anny"))
-    metrics = evaluate_object_net(net, frames)
+    if args.module == "object":
+        from humanscene.body import load_body_model
+        from humanscene.train.object import (
+            ObjectFrames,
+            evaluate_object_net,
+            load_object_net,
+            metrics_markdown,
+        )
+
+        net = load_object_net(args.ckpt)
+        frames = ObjectFrames(args.data, args.split, load_body_model("anny"))
+        metrics = evaluate_object_net(net, frames)
+    else:
+        from humanscene.train.human import (
+            HumanFrames,
+            body_model_for,
+            evaluate_human_net,
+            load_human_net,
+            metrics_markdown,
+        )
+
+        net = load_human_net(args.ckpt)
+        body = body_model_for(net.config)
+        metrics = evaluate_human_net(
+            net, body, HumanFrames(args.data, args.split, body)
+        )
     write_atomic(f"{args.out}/metrics.json", json.dumps(metrics, indent=1))
     write_atomic(f"{args.out}/metrics.md", metrics_markdown(metrics))
     print(metrics_markdown(metrics), end="")
@@ -168,7 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument(
         "--preset",
         choices=["paper", "light"],
-        help="train object: a named configuration",
+        help="train object or human: a named configuration",
     )
     train.add_argument(
         "--resume", action="store_true", help="continue from RUN/checkpoints/last.ckpt"
@@ -179,10 +208,12 @@ def build_parser() -> argparse.ArgumentParser:
     train.set_defaults(handler=run_train_command)
 
     evaluate = commands.add_parser("eval", help="evaluate a module on a split")
-    evaluate.add_argument("module", choices=["object"])
+    evaluate.add_argument("module", choices=["object", "human"])
     evaluate.add_argument("--data", required=True, help="dataset folder")
     evaluate.add_argument("--split", default="test")
-    evaluate.add_argument("--ckpt", help="checkpoint (RUN/objectnet.pt)")
+    evaluate.add_argument(
+        "--ckpt", help="checkpoint (RUN/objectnet.pt or RUN/humannet.pt)"
+    )
     evaluate.add_argument(
         "--out", required=True, help="folder for metrics.json, metrics.md"
     )

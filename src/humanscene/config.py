@@ -59,6 +59,10 @@ class ObjectNetConfig:
     """Feed the occlusion mask (the paper's +mask); off is the Total3D baseline."""
     relation: bool = True
     """Add RelationNet features over the frame's objects."""
+    box_info: bool = True
+    """Give the heads the 2D box's place and size in the full image, divided by the
+    focal length (CLIFF's box information; an extension: SPEC's ODN sees crops
+    only, which carry no absolute scale). False is the paper's network."""
     head_hidden: int = 128
     """Hidden width of each head."""
     dropout: float = 0.5
@@ -132,12 +136,108 @@ class ObjectTrainConfig:
     """Random seed."""
 
 
+@dataclass
+class HumanNetConfig:
+    """HumanNet (SPEC §7); the defaults are the paper's configuration."""
+
+    body_model: str = "anny"
+    """Body model: "anny" (open, default), "smpl" or "smplx" (need model_path)."""
+    body_model_path: str = ""
+    """Folder with the licensed SMPL/SMPL-X files (unused for anny)."""
+    backbone: str = "resnet50"
+    """Person trunk: "resnet50" (paper's CLIFF-ResNet) or "resnet18"/"resnet34"."""
+    crop_size: int = 224
+    """Side of the square person crop, pixels (paper 224)."""
+    crop_scale: float = 1.1
+    """Square crop side = crop_scale x the longer side of the person box."""
+    relation: bool = True
+    """Add the RelationNet feature of the person against the frame's objects."""
+    object_backbone: str = "resnet34"
+    """Trunk for the objects' appearance features that RelationNet reads (paper:
+    ResNet-34 features of each element)."""
+    object_crop_size: int = 128
+    """Side of those object crops (an economy: 128, not ObjectNet's 256)."""
+    iterations: int = 3
+    """Iterative-regressor steps."""
+    hidden: int = 1024
+    """Width of the regressor's two hidden layers."""
+    dropout: float = 0.5
+    """Dropout after each hidden layer."""
+
+
+@dataclass
+class HumanTrainConfig:
+    """HumanNet training (``humanscene train human``); weights from the paper."""
+
+    model: HumanNetConfig = field(default_factory=HumanNetConfig)
+    graph: GraphConfig = field(default_factory=GraphConfig)
+    discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+    gan: bool = False
+    """Train the graph discriminator alongside (fake: predicted body, true objects)."""
+    lambda_vertices: float = 1.0
+    """Weight of the vertex term."""
+    lambda_pose: float = 1.0
+    """Weight of the pose (rotation matrix) term."""
+    lambda_shape: float = 0.1
+    """Weight of the shape term."""
+    lambda_keypoints2d: float = 5.0
+    """Weight of the 2D joint term (crop coordinates)."""
+    lambda_joints3d: float = 5.0
+    """Weight of the root-relative 3D joint term."""
+    lambda_gen: float = 0.1
+    """Weight of the non-saturating generator term."""
+    lambda_disc: float = 0.1
+    """Weight of the discriminator loss."""
+    loss_scale: float = 60.0
+    """The total human loss is scaled by this (paper)."""
+    lr: float = 1e-3
+    """Adam learning rate of HumanNet (paper's human lr)."""
+    disc_lr: float = 1e-4
+    """Adam learning rate of the discriminator."""
+    epochs: int = 10
+    """Passes over the training frames."""
+    batch_size: int = 32
+    """Frames (people) per batch."""
+    minutes: float = 0.0
+    """Stop training after this many minutes (0: no limit); for equal budgets."""
+    augment_scale: float = 0.1
+    """Person boxes are rescaled by up to this share in training."""
+    augment_shift: float = 0.05
+    """Person boxes move by up to this share of their size in training."""
+    precision: str = "bf16-mixed"
+    """Lightning precision: "bf16-mixed" or "32"."""
+    seed: int = 0
+    """Random seed."""
+
+
 PRESETS = {
     "paper": [],
-    "light": ["model.backbone=resnet18", "model.crop_size=128"],
+    "light": [
+        "model.backbone=resnet18",
+        "model.crop_size=128",
+        "model.object_backbone=resnet18",
+        "model.object_crop_size=64",
+    ],
 }
-"""Named groups of settings for ``--preset``: the paper's ObjectNet, and a
-lighter one for CPUs (ResNet-18 at 128 px)."""
+"""Named groups of settings for ``--preset``, for ObjectNet and HumanNet alike:
+the paper's networks, and lighter ones for CPUs (ResNet-18 at 128 px; HumanNet's
+object crops at 64 px). Each config takes the settings it has."""
+
+
+def apply_preset(config, name: str):
+    """``config`` with the preset's settings that it has (a copy)."""
+    if name not in PRESETS:
+        raise InputError(f"unknown preset {name!r}; choose one of {list(PRESETS)}")
+    data = to_dict(config)
+    chosen = []
+    for item in PRESETS[name]:
+        target = data
+        *groups, last = item.partition("=")[0].split(".")
+        for group in groups:
+            target = target.get(group, {})
+        if last in target:
+            chosen.append(item)
+    return apply_overrides(config, chosen)
 
 
 def to_dict(config) -> dict:

@@ -1,3 +1,5 @@
+import math
+
 import pytest
 import torch
 import torchvision
@@ -5,7 +7,7 @@ import torchvision
 from humanscene.config import ObjectNetConfig
 from humanscene.errors import InputError
 from humanscene.models.backbones import ResNetTrunk
-from humanscene.models.object_net import ObjectNet
+from humanscene.models.object_net import ObjectNet, box_info
 from humanscene.models.relation import RelationNet, box_relations, sinusoid_encoding
 
 
@@ -61,6 +63,7 @@ def test_object_net_outputs_and_switches(mask, rng):
         boxes(k, rng),
         torch.tensor([0, 1, 2, 3]),
         torch.zeros(k, dtype=torch.long),
+        intrinsics(k),
     )
     assert out.size_delta.shape == (k, 3) and out.yaw_logits.shape == (k, 6)
     assert out.distance_residual.shape == (k, 6) and out.offset.shape == (k, 2)
@@ -72,6 +75,7 @@ def test_object_net_outputs_and_switches(mask, rng):
                 boxes(k, rng),
                 torch.tensor([0, 1, 2, 3]),
                 torch.zeros(k, dtype=torch.long),
+                intrinsics(k),
             )
     assert (
         ObjectNet(
@@ -79,6 +83,34 @@ def test_object_net_outputs_and_switches(mask, rng):
         ).relation
         is None
     )
+
+
+def intrinsics(k: int) -> torch.Tensor:
+    return torch.tensor([[200.0, 0, 160], [0, 200, 120], [0, 0, 1]]).expand(k, 3, 3)
+
+
+def test_box_info_values():
+    info = box_info(torch.tensor([[110.0, 20, 210, 220]]), intrinsics(1))
+    expected = [0.0, 0.0, 0.5, 1.0, math.log(0.5), 0.0]
+    assert torch.allclose(info, torch.tensor([expected]), atol=1e-6)
+
+
+@pytest.mark.parametrize("use_info", [False, True])
+def test_box_info_switch(use_info, rng):
+    """With box information, where the box lies changes the output for the same
+    crop; without it (and without relations) it cannot."""
+    config = ObjectNetConfig(
+        backbone="resnet18", crop_size=64, relation=False, box_info=use_info
+    )
+    net = ObjectNet(config).eval()
+    crops = torch.randn(1, 3, 64, 64, generator=rng)
+    args = torch.tensor([0]), torch.zeros(1, dtype=torch.long)
+    near = net(crops, None, torch.tensor([[100.0, 60, 220, 200]]), *args, intrinsics(1))
+    far = net(crops, None, torch.tensor([[150.0, 100, 180, 135]]), *args, intrinsics(1))
+    assert torch.allclose(near.distance_logits, far.distance_logits) != use_info
+    if use_info:
+        with pytest.raises(ValueError, match="pass K"):
+            net(crops, None, torch.tensor([[100.0, 60, 220, 200]]), *args)
 
 
 def test_backbone_loads_local_weights_and_names_bad_files(tmp_path):

@@ -11,11 +11,11 @@ from humanscene.train.object import (
     ObjectFrames,
     ObjectModule,
     collate,
-    frame_graphs,
     load_object_net,
     network_inputs,
     run_train_object,
 )
+from humanscene.train.shared import frame_graphs, generator_term
 
 TINY = [
     "model.backbone=resnet18",
@@ -62,7 +62,9 @@ def test_mask_switch_feeds_occlusion_masks(frames):
 
 def test_gan_switch_adds_a_generator_gradient(frames):
     batch = collate([frames[i] for i in range(3)])
-    graphs = frame_graphs(batch.gt, batch, ObjectTrainConfig().graph, False)
+    graphs = frame_graphs(
+        batch.gt, batch.frames, batch.categories, batch.human, ObjectTrainConfig().graph
+    )
     with_gan = ObjectModule(tiny("gan=true"), degree_histogram(graphs))
     assert (
         with_gan.discriminator is not None
@@ -74,12 +76,7 @@ def test_gan_switch_adds_a_generator_gradient(frames):
     plain_grad = with_gan.net.size_head[-1].weight.grad.clone()
     with_gan.net.zero_grad()
     real, fake = with_gan.adversarial_graphs(pred, batch, batch.boxes2d)
-    from torch_geometric.data import Batch
-
-    from humanscene.losses import generator_loss
-
-    logits = with_gan.discriminator(Batch.from_data_list(real + fake))
-    (loss + generator_loss(logits[len(real) :])).backward()
+    (loss + generator_term(with_gan.discriminator, real, fake)).backward()
     assert not torch.allclose(with_gan.net.size_head[-1].weight.grad, plain_grad)
 
 

@@ -152,3 +152,29 @@ def floating_height(vertices: Tensor, scene: CollisionScene) -> Tensor:
     inside = scene.signed_distance(lowest) <= 0
     below = scene.distance_below(lowest)
     return torch.where(inside, torch.zeros_like(below), below)
+
+
+def objects_collision_scene(objects: Sequence, floor_z: float | None = 0.0):
+    """A :class:`CollisionScene` of scene objects and the floor: synthetic
+    furniture as the union of its part boxes (exact and fast), other objects
+    as their mesh when they have one, else their box."""
+    boxes, meshes = [], []
+    for obj in objects:
+        parts = (obj.params or {}).get("parts")
+        if parts:
+            rotation = obj.box.rotation.double()
+            centers = torch.tensor([p["center"] for p in parts], dtype=torch.float64)
+            sizes = torch.tensor([p["size"] for p in parts], dtype=torch.float64)
+            boxes.append(
+                Box3D(
+                    centers @ rotation.T + obj.box.center.double(),
+                    sizes,
+                    rotation.expand(len(parts), 3, 3),
+                )
+            )
+        elif obj.mesh_vertices is not None:
+            meshes.append((obj.mesh_vertices, obj.mesh_faces))
+        else:
+            boxes.append(obj.box.to(torch.float64)[None])
+    solid = Box3D.cat(boxes) if boxes else None
+    return CollisionScene(solid, meshes, floor_z)

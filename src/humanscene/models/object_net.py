@@ -4,10 +4,22 @@ Per object: the crop of its 2D box through a ResNet trunk, pooled to 2x2 (512 x
 4 = 2048 numbers; at S = 256 this is the 7x7 stride-1 average pool of the
 paper); with ``mask``, its occlusion mask (amodal mask minus the person)
 through a small CNN, added to those features; with ``relation``, RelationNet
-features over the frame's objects, added; then the category one-hot and four
-heads (FC 128, LeakyReLU 0.2, Dropout 0.5, FC): size, yaw bins, distance
-bins, 2D offset. :mod:`humanscene.models.object_boxes` turns the outputs into
-world-frame boxes.
+features over the frame's objects, added; with ``box_info``, an encoding of
+the box information below, added; then the category one-hot and four heads
+(FC 128, LeakyReLU 0.2, Dropout 0.5, FC): size, yaw bins, distance bins, 2D
+offset.
+:mod:`humanscene.models.object_boxes` turns the outputs into world-frame boxes.
+
+``box_info`` (an extension, on by default) gives the network 6 numbers per
+object, as CLIFF does for the person: the 2D box centre relative to the
+principal point, its width and height, all over the focal length, and the logs
+of the last two; a small MLP (6 -> 256 -> 2048) maps them onto the appearance
+features, to which they are added (appended as 6 raw numbers beside 2048
+features they were learned about 10x slower in our runs).
+A crop resized to S x S has lost how large and where the object is in the
+image, which is what tells its distance and its direction from the camera;
+the paper's network (``box_info=False``) must guess them from the crop's
+content and RelationNet's relative geometry alone.
 """
 
 from __future__ import annotations
@@ -24,6 +36,16 @@ from humanscene.models.object_boxes import DISTANCE_BINS, YAW_BINS, BoxParams
 from humanscene.models.relation import RelationNet
 
 FEATURE_DIM = 2048
+BOX_INFO_DIM = 6
+
+
+def box_info(boxes2d: Tensor, K: Tensor) -> Tensor:
+    """(K, 6) box information of (K, 4) image boxes under (K, 3, 3) intrinsics."""
+    focal = (K[:, 0, 0] + K[:, 1, 1]) / 2
+    centre = (boxes2d[:, :2] + boxes2d[:, 2:]) / 2 - K[:, :2, 2]
+    size = (boxes2d[:, 2:] - boxes2d[:, :2]).clamp_min(1.0)
+    scaled = torch.cat([centre, size], dim=1) / focal[:, None]
+    return torch.cat([scaled, scaled[:, 2:].log()], dim=1)
 
 
 def _head(in_dim: int, out_dim: int, hidden: int, dropout: float) -> nn.Sequential:
@@ -83,6 +105,11 @@ class ObjectNet(nn.Module):
         )
         self.mask_encoder = MaskEncoder() if config.mask else None
         self.relation = RelationNet(FEATURE_DIM) if config.relation else None
+        self.box_encoder = None
+        if config.box_info:
+            self.box_encoder = nn.Sequential(
+                nn.Linear(BOX_INFO_DIM, 256), nn.ReLU(), nn.Linear(256, FEATURE_DIM)
+            )
         in_dim = FEATURE_DIM + len(OBJECT_CATEGORIES)
         hidden, dropout = config.head_hidden, config.dropout
         self.size_head = _head(in_dim, 3, hidden, dropout)
@@ -97,6 +124,7 @@ class ObjectNet(nn.Module):
         boxes2d: Tensor,
         categories: Tensor,
         groups: Tensor,
+        K: Tensor | None = None,
     ) -> BoxParams:
         """Head outputs for K objects.
 
@@ -106,12 +134,18 @@ class ObjectNet(nn.Module):
             boxes2d: (K, 4) the crops' image boxes.
             categories: (K,) indices into ``OBJECT_CATEGORIES``.
             groups: (K,) frame index of each object (relations stay in a frame).
+            K: (K, 3, 3) each object's camera intrinsics (needed with ``box_info``).
         """
         features = self.pool(self.trunk(crops)).flatten(1)
         if self.mask_encoder is not None:
             if masks is None:
                 raise ValueError("this ObjectNet uses occlusion masks; pass masks")
             features = features + self.mask_encoder(masks.to(features.dtype))
+        if self.box_encoder is not None:
+            if K is None:
+                raise ValueError("this ObjectNet uses box information; pass K")
+            info = box_info(boxes2d.float(), K.float()).to(features)
+            features = features + self.box_encoder(info)
         if self.relation is not None:
             features = features + self.relation(features, boxes2d, groups)
         one_hot = nn.functional.one_hot(categories, len(OBJECT_CATEGORIES)).to(features)

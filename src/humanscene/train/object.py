@@ -16,25 +16,20 @@ TensorBoard logs, ``metrics.json``/``metrics.md`` of the final evaluation.
 
 from __future__ import annotations
 
-import io
 import json
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import lightning as L
 import torch
 from torch import Tensor
-from torch_geometric.data import Batch
 
 from humanscene.config import (
     ObjectNetConfig,
     ObjectTrainConfig,
-    from_dict,
     save_config,
-    to_dict,
 )
-from humanscene.constants import CONTACT_SEGMENTS, OBJECT_CATEGORIES
+from humanscene.constants import OBJECT_CATEGORIES
 from humanscene.data.crops import (
     crop_images,
     crop_masks,
@@ -43,22 +38,24 @@ from humanscene.data.crops import (
     occlusion_masks,
 )
 from humanscene.data.synth import SynthDataset, read_masks
-from humanscene.errors import InputError
 from humanscene.files import write_atomic
 from humanscene.geometry.boxes import Box3D
-from humanscene.graph.scene_graph import (
-    build_scene_graph,
-    degree_histogram,
-    node_type_ids,
-    segment_boxes,
-)
-from humanscene.losses.adversarial import discriminator_loss, generator_loss
+from humanscene.graph.scene_graph import degree_histogram, segment_boxes
 from humanscene.losses.object import object_loss_terms
 from humanscene.metrics.boxes import box_errors, image_boxes, iou_2d, summarize_boxes
 from humanscene.models.discriminator import GraphDiscriminator
 from humanscene.models.object_boxes import category_ids, decode_boxes, encode_boxes
 from humanscene.models.object_net import ObjectNet
 from humanscene.train.discriminator import node_dim
+from humanscene.train.shared import (
+    discriminator_step,
+    frame_graphs,
+    generator_term,
+    last_checkpoint,
+    load_weights,
+    make_trainer,
+    save_weights,
+)
 
 MODEL_FILE = "objectnet.pt"
 
@@ -95,10 +92,19 @@ class ObjectFrames(torch.utils.data.Dataset):
     """A split of a humanscene dataset as ObjectNet inputs (one dict per frame).
 
     The human's contact-segment boxes come from the ground-truth body (for the
-    graph discriminator) and are computed once here.
+    graph discriminator) and are computed once here. ``occlusion=False`` skips
+    reading the masks (an empty (K, 0, 0) tensor stands in).
     """
 
-    def __init__(self, root, split: str, body, segment_method: str = "plane") -> None:
+    def __init__(
+        self,
+        root,
+        split: str,
+        body,
+        segment_method: str = "plane",
+        occlusion: bool = True,
+    ) -> None:
+        self.occlusion = occlusion
         self.data = SynthDataset(root, split)
         scenes = [self.data.scene(i) for i in range(len(self.data))]
         keep = [i for i, s in enumerate(scenes) if s.objects and len(s.humans) == 1]
@@ -113,14 +119,19 @@ class ObjectFrames(torch.utils.data.Dataset):
 
         scene = self.scenes[i]
         folder = self.data.frames[self.indices[i]]
-        visible, amodal = read_masks(folder / "masks.npz", len(scene.objects) + 1)
+        count = len(scene.objects)
+        if self.occlusion:
+            visible, amodal = read_masks(folder / "masks.npz", count + 1)
+            occlusion = occlusion_masks(amodal[:-1], visible[-1])
+        else:
+            occlusion = torch.zeros(count, 0, 0, dtype=torch.bool)
         return {
             "image": image_tensor(
                 torch.from_numpy(read_rgb(folder / "rgb.png").copy())
             ),
             "boxes2d": torch.stack([o.box2d for o in scene.objects]),
             "categories": category_ids([o.category for o in scene.objects]),
-            "occlusion": occlusion_masks(amodal[:-1], visible[-1]),
+            "occlusion": occlusion,
             "K": scene.camera.K,
             "world_from_camera": scene.camera.world_from_camera,
             "gt": Box3D.stack([o.box for o in scene.objects]),
@@ -174,24 +185,6 @@ def network_inputs(net: ObjectNet, batch: ObjectBatch, boxes2d: Tensor):
     return crops, masks
 
 
-def frame_graphs(objects: Box3D, batch: ObjectBatch, graph, types: bool) -> list:
-    """One graph per frame: its objects (``objects``, K boxes) and true human."""
-    out = []
-    segment_types = list(CONTACT_SEGMENTS)
-    for b in range(len(batch.images)):
-        chosen = batch.frames == b
-        boxes = Box3D.cat([objects[chosen], batch.human[b]])
-        names = [
-            OBJECT_CATEGORIES[c] for c in batch.categories[chosen].tolist()
-        ] + segment_types
-        out.append(
-            build_scene_graph(
-                boxes, node_type_ids(names) if types else None, graph.center
-            )
-        )
-    return out
-
-
 class ObjectModule(L.LightningModule):
     """ObjectNet, and with ``gan`` the graph discriminator, trained together."""
 
@@ -206,7 +199,6 @@ class ObjectModule(L.LightningModule):
                 deg, node_dim(config.graph), config=config.discriminator
             )
         self.generator = torch.Generator().manual_seed(config.seed)
-        self.started = None
 
     def transfer_batch_to_device(self, batch: ObjectBatch, device, dataloader_idx: int):
         return batch.to(device)
@@ -236,7 +228,7 @@ class ObjectModule(L.LightningModule):
         predictions and the unweighted terms."""
         crops, masks = network_inputs(self.net, batch, boxes2d)
         crops = crops.contiguous(memory_format=torch.channels_last)
-        pred = self.net(crops, masks, boxes2d, batch.categories, batch.frames)
+        pred = self.net(crops, masks, boxes2d, batch.categories, batch.frames, batch.K)
         target = encode_boxes(
             batch.gt, boxes2d, batch.categories, batch.K, batch.world_from_camera
         )
@@ -249,8 +241,16 @@ class ObjectModule(L.LightningModule):
             pred, boxes2d, batch.categories, batch.K, batch.world_from_camera
         )
         graph = self.config.graph
-        real = frame_graphs(batch.gt, batch, graph, graph.node_type)
-        fake = frame_graphs(fake_boxes.to(torch.float32), batch, graph, graph.node_type)
+        real = frame_graphs(
+            batch.gt, batch.frames, batch.categories, batch.human, graph
+        )
+        fake = frame_graphs(
+            fake_boxes.to(torch.float32),
+            batch.frames,
+            batch.categories,
+            batch.human,
+            graph,
+        )
         return real, fake
 
     def training_step(self, batch: ObjectBatch, _):
@@ -270,37 +270,19 @@ class ObjectModule(L.LightningModule):
         logs = {f"train/{k}": v for k, v in vars(terms).items()}
         if self.discriminator is not None:
             real, fake = self.adversarial_graphs(pred, batch, boxes2d)
-            n = len(real)
-            # real and fake in one batch: the discriminator's BatchNorm sees both
-            logits = self.discriminator(Batch.from_data_list(real + fake))
-            gen = generator_loss(logits[n:])
+            gen = generator_term(self.discriminator, real, fake)
             loss = loss + c.loss_scale * c.lambda_gen * gen
             logs["train/generator"] = gen
         opt_net.zero_grad()
         self.manual_backward(loss)
         opt_net.step()
         if self.discriminator is not None:
-            opt_disc = optimizers[1]
-            detached = [g.detach() for g in fake]
-            logits = self.discriminator(Batch.from_data_list(real + detached))
-            disc = discriminator_loss(logits[:n], logits[n:])
-            opt_disc.zero_grad()
-            self.manual_backward(c.lambda_disc * disc)
-            opt_disc.step()
-            logs["train/discriminator"] = disc
+            logs["train/discriminator"] = discriminator_step(
+                self, optimizers[1], real, fake, c.lambda_disc
+            )
         logs["train/loss"] = loss.detach()
         self.log_dict(logs, batch_size=len(batch.boxes2d))
         self.log("loss", loss.detach(), prog_bar=True, batch_size=len(batch.boxes2d))
-        self._stop_on_budget()
-
-    def _stop_on_budget(self) -> None:
-        if self.started is None:
-            self.started = time.monotonic()
-        if (
-            self.config.minutes
-            and time.monotonic() - self.started > 60 * self.config.minutes
-        ):
-            self.trainer.should_stop = True
 
     def validation_step(self, batch: ObjectBatch, _):
         boxes = predict_boxes(self.net, batch)
@@ -318,6 +300,7 @@ def predict_boxes(net: ObjectNet, batch: ObjectBatch) -> Box3D:
         batch.boxes2d,
         batch.categories,
         batch.frames,
+        batch.K,
     )
     return decode_boxes(
         pred, batch.boxes2d, batch.categories, batch.K, batch.world_from_camera
@@ -335,15 +318,10 @@ def run_train_object(
     data, out, config: ObjectTrainConfig, resume: bool = False, progress: bool = True
 ) -> dict:
     """Train ObjectNet on the training rooms and evaluate it on the test rooms."""
-    from lightning.pytorch.callbacks import ModelCheckpoint
-    from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
-
     from humanscene.body import load_body_model
 
     out = Path(out)
-    last = out / "checkpoints" / "last.ckpt"
-    if resume and not last.exists():
-        raise InputError(f"{out}: nothing to resume (no checkpoints/last.ckpt)")
+    last = last_checkpoint(out, resume)
     out.mkdir(parents=True, exist_ok=True)
     L.seed_everything(config.seed, verbose=False)
     body = load_body_model("anny")
@@ -354,35 +332,20 @@ def run_train_object(
         real = [
             g
             for b in _loader(train, 64, False, 0)
-            for g in frame_graphs(b.gt, b, config.graph, config.graph.node_type)
+            for g in frame_graphs(b.gt, b.frames, b.categories, b.human, config.graph)
         ]
         deg = degree_histogram(real)
     module = ObjectModule(config, deg)
     save_config(config, out / "config.json")
-    trainer = L.Trainer(
-        max_epochs=config.epochs,
-        accelerator="auto",
-        devices=1,
-        precision=config.precision,
-        logger=[
-            CSVLogger(out, name="logs"),
-            TensorBoardLogger(out, name="tensorboard"),
-        ],
-        callbacks=[
-            ModelCheckpoint(dirpath=out / "checkpoints", save_last=True, save_top_k=0)
-        ],
-        enable_progress_bar=progress,
-        enable_model_summary=False,
-        log_every_n_steps=min(10, max(1, len(train) // config.frames_per_batch)),
-    )
+    trainer = make_trainer(out, config, len(train) // config.frames_per_batch, progress)
     trainer.fit(
         module,
         train_dataloaders=_loader(train, config.frames_per_batch, True, config.seed),
         val_dataloaders=_loader(val, config.frames_per_batch, False, 0),
-        ckpt_path=str(last) if resume else None,
+        ckpt_path=last,
     )
     net = module.net.cpu().to(memory_format=torch.contiguous_format)
-    save_object_net(net, config.model, out / MODEL_FILE)
+    save_weights(net, config.model, out / MODEL_FILE)
     metrics = evaluate_object_net(
         net, ObjectFrames(data, "test", body, config.graph.segment_box)
     )
@@ -433,35 +396,6 @@ def metrics_markdown(metrics: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def save_object_net(net: ObjectNet, config: ObjectNetConfig, path: Path) -> None:
-    """Weights and config in one file, loadable with ``weights_only``."""
-    buffer = io.BytesIO()
-    torch.save(
-        {"state_dict": net.state_dict(), "config": json.dumps(to_dict(config))}, buffer
-    )
-    write_atomic(path, buffer.getvalue())
-
-
 def load_object_net(path: str | Path) -> ObjectNet:
-    """An ObjectNet saved by :func:`save_object_net` (no code runs on load)."""
-    path = Path(path)
-    try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such checkpoint") from None
-    except Exception as error:  # torch.load fails in many ways on foreign files
-        raise InputError(f"{path}: not a readable checkpoint ({error})") from None
-    try:
-        net = ObjectNet(from_dict(ObjectNetConfig, json.loads(data["config"])))
-        net.load_state_dict(data["state_dict"])
-    except (
-        KeyError,
-        TypeError,
-        RuntimeError,
-        ValueError,
-        json.JSONDecodeError,
-    ) as error:
-        raise InputError(
-            f"{path}: not an ObjectNet checkpoint of this humanscene ({error})"
-        ) from None
-    return net.eval()
+    """An ObjectNet saved with its config (no code runs on load)."""
+    return load_weights(path, ObjectNetConfig, ObjectNet, "ObjectNet")

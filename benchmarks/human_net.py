@@ -1,0 +1,76 @@
+"""HumanNet inference time for one person in a frame with 8 objects: crops,
+network (person trunk, object trunk for RelationNet, iterative regressor) and
+the anny body model, at the paper configuration (ResNet-50 at 224 px, objects
+ResNet-34 at 128 px) and the light one (ResNet-18 at 128 px, objects ResNet-18
+at 64 px), float32 and bf16 autocast.
+
+    python benchmarks/human_net.py [--repeats 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import torch
+
+from humanscene.body import load_body_model
+from humanscene.config import HumanTrainConfig, apply_preset
+from humanscene.data.crops import crop_images
+from humanscene.models.human_net import camera_frame_body, person_crop_boxes
+from humanscene.train.human import build_human_net
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=20)
+    args = parser.parse_args()
+    g = torch.Generator().manual_seed(0)
+    image = torch.rand(1, 3, 216, 384, generator=g)
+    person = torch.tensor([[160.0, 40, 210, 200]])
+    boxes = torch.rand(8, 4, generator=g) * torch.tensor([300.0, 150, 60, 50])
+    boxes[:, 2:] += boxes[:, :2] + 20
+    frames = torch.zeros(8, dtype=torch.long)
+    K = torch.tensor([[[212.0, 0, 192], [0, 212, 108], [0, 0, 1]]])
+    body = load_body_model("anny")
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
+    for name in ("paper", "light"):
+        config = apply_preset(HumanTrainConfig(), name).model
+        net = build_human_net(config, body).eval().to(memory_format=torch.channels_last)
+        for precision in ("float32", "bf16"):
+
+            def person_forward(config=config, net=net, precision=precision):
+                with (
+                    torch.no_grad(),
+                    torch.autocast("cpu", torch.bfloat16, enabled=precision == "bf16"),
+                ):
+                    crop_boxes = person_crop_boxes(person, config.crop_scale)
+                    crops = crop_images(image, crop_boxes, frames[:1], config.crop_size)
+                    objects = crop_images(image, boxes, frames, config.object_crop_size)
+                    pred = net(
+                        crops.contiguous(memory_format=torch.channels_last),
+                        crop_boxes,
+                        K,
+                        objects.contiguous(memory_format=torch.channels_last),
+                        boxes,
+                        frames,
+                    )
+                camera_frame_body(body, pred)
+
+            person_forward()
+            times = []
+            for _ in range(args.repeats):
+                start = time.perf_counter()
+                person_forward()
+                times.append(time.perf_counter() - start)
+            print(
+                f"{name:5s} {config.backbone} {config.crop_size}px "
+                f"(objects {config.object_backbone} {config.object_crop_size}px) "
+                f"{precision:7s}: median {1000 * statistics.median(times):.1f} ms, "
+                f"min {1000 * min(times):.1f} ms"
+            )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,58 @@
+"""HumanNet's loss terms (SPEC §7), unweighted; the trainer applies the paper's
+weights (vertices 1, pose 1, shape 0.1, 2D 5, 3D 5, total x 60)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from torch import Tensor
+from torch.nn.functional import l1_loss, mse_loss
+
+
+@dataclass
+class HumanLossTerms:
+    """Each term averaged over people (and joints, vertices, coordinates)."""
+
+    vertices: Tensor
+    pose: Tensor
+    shape: Tensor
+    keypoints2d: Tensor
+    joints3d: Tensor
+
+
+def root_relative(points: Tensor, joints: Tensor) -> Tensor:
+    """Points (B, N, 3) relative to the root joint ``joints[:, 0]``."""
+    return points - joints[:, :1]
+
+
+def human_loss_terms(
+    pred_vertices: Tensor,
+    pred_joints: Tensor,
+    pred_pose: Tensor,
+    pred_shape: Tensor,
+    pred_keypoints: Tensor,
+    gt_vertices: Tensor,
+    gt_joints: Tensor,
+    gt_pose: Tensor,
+    gt_shape: Tensor,
+    gt_keypoints: Tensor,
+) -> HumanLossTerms:
+    """The five terms.
+
+    Vertices and 3D joints are compared root-relative in the camera frame
+    (L2); poses as rotation matrices (L2), shapes L1; 2D joints are the full
+    perspective projections mapped into the crop's [-1, 1] coordinates (L2).
+    """
+    return HumanLossTerms(
+        vertices=mse_loss(
+            root_relative(pred_vertices, pred_joints),
+            root_relative(gt_vertices, gt_joints),
+        ),
+        pose=mse_loss(pred_pose, gt_pose),
+        shape=l1_loss(pred_shape, gt_shape),
+        keypoints2d=mse_loss(pred_keypoints, gt_keypoints),
+        joints3d=mse_loss(
+            root_relative(pred_joints, pred_joints),
+            root_relative(gt_joints, gt_joints),
+        ),
+    )

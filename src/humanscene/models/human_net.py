@@ -1,0 +1,271 @@
+"""HumanNet: the CLIFF regressor with object awareness (SPEC §7).
+
+The person's square crop goes through a ResNet trunk (2048 numbers: ResNet-50
+pooled globally, ResNet-18/34 pooled to 2x2); with ``relation``, RelationNet's
+feature of the person against the frame's objects (their crops through a
+ResNet-18/34 trunk, pooled to 2x2) is added; CLIFF's box information is
+appended; then HMR's iterative regressor refines 6D joint rotations, shape and
+the crop camera ``(s, tx, ty)`` from mean parameters in 3 steps.
+
+Frames: the regressed root rotation is in the *camera-aligned body frame*: the
+body model's canonical frame (z up, facing -y) turned by ``CAMERA_FROM_BODY``
+into the camera's (x right, y down, z forward), so identity is a person
+upright and facing the camera, the regressor's natural mean. The crop camera
+gives the root's camera-frame position (SPEC §7); ``world_from_camera`` then
+places the body in the world.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from torch import Tensor, nn
+
+from humanscene.config import HumanNetConfig
+from humanscene.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
+from humanscene.models.backbones import ResNetTrunk
+from humanscene.models.relation import RelationNet
+
+FEATURE_DIM = 2048
+BOX_INFO_DIM = 3
+CAMERA_INIT = (0.9, 0.0, 0.0)
+
+CAMERA_FROM_BODY = torch.tensor([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
+"""Rotation from the body models' canonical frame (z up, facing -y, left +x)
+to the camera frame: up becomes -y, facing becomes -z (towards the camera)."""
+
+
+def person_crop_boxes(boxes: Tensor, scale: float = 1.1) -> Tensor:
+    """Square crop boxes (B, 4) around person boxes (B, 4): side ``scale`` x the
+    longer side, same centre (CLIFF's crop for square inputs)."""
+    centre = (boxes[:, :2] + boxes[:, 2:]) / 2
+    half = scale * (boxes[:, 2:] - boxes[:, :2]).amax(dim=1, keepdim=True) / 2
+    return torch.cat([centre - half, centre + half], dim=1)
+
+
+def focal_length(K: Tensor) -> Tensor:
+    """(B,) the mean of fx and fy of (B, 3, 3) intrinsics."""
+    return (K[:, 0, 0] + K[:, 1, 1]) / 2
+
+
+def bbox_info(crop_boxes: Tensor, K: Tensor) -> Tensor:
+    """CLIFF's standardised box information (B, 3) of square crop boxes.
+
+    ``[(cx - px)/f * 2.8, (cy - py)/f * 2.8, (b - 0.24 f) / (0.06 f)]`` with
+    (px, py) the principal point (SPEC: the image centre, which it is unless the
+    camera says otherwise).
+    """
+    f = focal_length(K)[:, None]
+    centre = (crop_boxes[:, :2] + crop_boxes[:, 2:]) / 2 - K[:, :2, 2]
+    side = crop_boxes[:, 2:3] - crop_boxes[:, 0:1]
+    return torch.cat([centre / f * 2.8, (side - 0.24 * f) / (0.06 * f)], dim=1)
+
+
+def crop_to_full_translation(camera: Tensor, crop_boxes: Tensor, K: Tensor) -> Tensor:
+    """Camera-frame root position (B, 3) from crop cameras ``(s, tx, ty)`` (B, 3).
+
+    ``tz = 2 f / (b s)``, ``Tx = tx + 2 (cx - px) / (b s)``, ``Ty = ty + 2 (cy -
+    py) / (b s)`` (CLIFF; SPEC §7).
+    """
+    f = focal_length(K)
+    centre = (crop_boxes[:, :2] + crop_boxes[:, 2:]) / 2 - K[:, :2, 2]
+    bs = (crop_boxes[:, 2] - crop_boxes[:, 0]) * camera[:, 0]
+    bs = torch.where(bs.abs() < 1e-6, torch.full_like(bs, 1e-6), bs)
+    tz = 2 * f / bs
+    txy = camera[:, 1:] + 2 * centre / bs[:, None]
+    return torch.cat([txy, tz[:, None]], dim=1)
+
+
+def full_to_crop_camera(transl: Tensor, crop_boxes: Tensor, K: Tensor) -> Tensor:
+    """The crop camera ``(s, tx, ty)`` whose full-frame translation is ``transl``
+    (the inverse of :func:`crop_to_full_translation`)."""
+    f = focal_length(K)
+    centre = (crop_boxes[:, :2] + crop_boxes[:, 2:]) / 2 - K[:, :2, 2]
+    side = crop_boxes[:, 2] - crop_boxes[:, 0]
+    s = 2 * f / (side * transl[:, 2])
+    txy = transl[:, :2] - 2 * centre / (side * s)[:, None]
+    return torch.cat([s[:, None], txy], dim=1)
+
+
+@dataclass
+class HumanParams:
+    """HumanNet's output for B people.
+
+    Attributes:
+        pose: (B, J, 3, 3) joint rotations; ``pose[:, 0]`` in the camera-aligned
+            body frame (see the module docstring).
+        shape: (B, S) body-model shape parameters.
+        camera: (B, 3) crop camera ``(s, tx, ty)``.
+        transl: (B, 3) the root's camera-frame position.
+    """
+
+    pose: Tensor
+    shape: Tensor
+    camera: Tensor
+    transl: Tensor
+
+
+def _pool(trunk: ResNetTrunk) -> nn.Module:
+    """Pool a trunk's map to 2048 numbers: 2048 x 1 x 1 or 512 x 2 x 2."""
+    return nn.AdaptiveAvgPool2d(1 if trunk.out_channels == FEATURE_DIM else 2)
+
+
+class HumanNet(nn.Module):
+    """Body pose, shape and camera-frame position of people from their crops.
+
+    Args:
+        config: trunks, crop sizes, ``relation``, regressor sizes.
+        pose_joints: J, the body model's number of pose joints.
+        shape_dim: S, its number of shape parameters.
+        shape_range: ``(low, high)`` when the shape parameters are bounded
+            (anny's phenotypes lie in [0, 1]): the regressor then works on
+            logits and a sigmoid maps them into the range; None for unbounded
+            shapes (SMPL betas).
+        backbone_weights: optional local torchvision weights for the person trunk.
+    """
+
+    def __init__(
+        self,
+        config: HumanNetConfig | None = None,
+        pose_joints: int = 24,
+        shape_dim: int = 6,
+        shape_range: tuple[float, float] | None = (0.0, 1.0),
+        backbone_weights: str | Path | None = None,
+    ) -> None:
+        super().__init__()
+        config = config or HumanNetConfig()
+        self.config = config
+        self.pose_joints, self.shape_dim, self.shape_range = (
+            pose_joints,
+            shape_dim,
+            shape_range,
+        )
+        self.trunk = ResNetTrunk(config.backbone, backbone_weights)
+        self.pool = _pool(self.trunk)
+        self.object_trunk = self.relation = None
+        if config.relation:
+            self.object_trunk = ResNetTrunk(config.object_backbone)
+            if self.object_trunk.out_channels * 4 != FEATURE_DIM:
+                raise ValueError("object_backbone must be resnet18 or resnet34")
+            self.object_pool = nn.AdaptiveAvgPool2d(2)
+            self.relation = RelationNet(FEATURE_DIM)
+        state_dim = 6 * pose_joints + shape_dim + 3
+        self.regressor = nn.Sequential(
+            nn.Linear(FEATURE_DIM + BOX_INFO_DIM + state_dim, config.hidden),
+            nn.ReLU(),
+            nn.Dropout(config.dropout),
+            nn.Linear(config.hidden, config.hidden),
+            nn.ReLU(),
+            nn.Dropout(config.dropout),
+        )
+        self.decoders = nn.ModuleList(
+            nn.Linear(config.hidden, n) for n in (6 * pose_joints, shape_dim, 3)
+        )
+        for decoder in self.decoders:
+            nn.init.xavier_uniform_(decoder.weight, gain=0.01)
+            nn.init.zeros_(decoder.bias)
+        mean_pose = matrix_to_rot6d(torch.eye(3).expand(pose_joints, 3, 3))
+        self.register_buffer("mean_pose", mean_pose.reshape(-1).clone())
+        self.register_buffer("mean_shape", torch.zeros(shape_dim))
+        self.register_buffer("mean_camera", torch.tensor(CAMERA_INIT))
+
+    def shape_values(self, raw: Tensor) -> Tensor:
+        """Body-model shape parameters from the regressor's raw numbers."""
+        if self.shape_range is None:
+            return raw
+        low, high = self.shape_range
+        return low + (high - low) * torch.sigmoid(raw)
+
+    def features(
+        self,
+        crops: Tensor,
+        crop_boxes: Tensor,
+        object_crops: Tensor | None,
+        object_boxes: Tensor | None,
+        object_frames: Tensor | None,
+    ) -> Tensor:
+        """(B, 2048) person features, with the relation feature when enabled."""
+        features = self.pool(self.trunk(crops)).flatten(1)
+        if self.relation is None:
+            return features
+        if object_crops is None or object_boxes is None or object_frames is None:
+            raise ValueError("this HumanNet relates people to objects; pass them")
+        people = len(features)
+        objects = self.object_pool(self.object_trunk(object_crops)).flatten(1)
+        relation = self.relation(
+            torch.cat([features, objects.to(features.dtype)]),
+            torch.cat([crop_boxes, object_boxes]),
+            torch.cat([torch.arange(people, device=features.device), object_frames]),
+        )
+        return features + relation[:people]
+
+    def forward(
+        self,
+        crops: Tensor,
+        crop_boxes: Tensor,
+        K: Tensor,
+        object_crops: Tensor | None = None,
+        object_boxes: Tensor | None = None,
+        object_frames: Tensor | None = None,
+    ) -> HumanParams:
+        """Regress B people.
+
+        Args:
+            crops: (B, 3, S, S) normalised square person crops.
+            crop_boxes: (B, 4) their image boxes (square, see
+                :func:`person_crop_boxes`).
+            K: (B, 3, 3) each person's camera intrinsics.
+            object_crops: (K, 3, s, s) crops of the frames' objects (relation).
+            object_boxes: (K, 4) their image boxes.
+            object_frames: (K,) which person's frame each object is in.
+        """
+        x = self.features(crops, crop_boxes, object_crops, object_boxes, object_frames)
+        x = torch.cat([x, bbox_info(crop_boxes.float(), K.float()).to(x)], dim=1)
+        batch = len(x)
+        pose = self.mean_pose.expand(batch, -1).to(x)
+        shape = self.mean_shape.expand(batch, -1).to(x)
+        camera = self.mean_camera.expand(batch, -1).to(x)
+        for _ in range(self.config.iterations):
+            hidden = self.regressor(torch.cat([x, pose, shape, camera], dim=1))
+            pose = pose + self.decoders[0](hidden)
+            shape = shape + self.decoders[1](hidden)
+            camera = camera + self.decoders[2](hidden)
+        pose, shape, camera = pose.float(), shape.float(), camera.float()
+        return HumanParams(
+            pose=rot6d_to_matrix(pose.view(batch, self.pose_joints, 6)),
+            shape=self.shape_values(shape),
+            camera=camera,
+            transl=crop_to_full_translation(camera, crop_boxes.float(), K.float()),
+        )
+
+
+def camera_frame_body(body, params: HumanParams):
+    """Vertices and joints (camera frame) of HumanNet's output through ``body``."""
+    rest = torch.zeros_like(params.transl)
+    out = body(params.pose, params.shape, rest)
+    turn = CAMERA_FROM_BODY.to(params.transl)
+    vertices = out.vertices.to(rest) @ turn.T + params.transl[:, None]
+    joints = out.joints.to(rest) @ turn.T + params.transl[:, None]
+    return vertices, joints
+
+
+def pose_in_camera(pose: Tensor, transl: Tensor, world_from_camera: Tensor):
+    """World-frame pose (B, J, 3, 3) and root (B, 3) -> HumanNet's frames: root
+    rotation in the camera-aligned body frame and camera-frame root position."""
+    camera_from_world = world_from_camera[:, :3, :3].transpose(1, 2)
+    turn = CAMERA_FROM_BODY.to(pose)
+    root = turn.T @ camera_from_world @ pose[:, 0]
+    position = (camera_from_world @ (transl - world_from_camera[:, :3, 3])[..., None])[
+        ..., 0
+    ]
+    return torch.cat([root[:, None], pose[:, 1:]], dim=1), position
+
+
+def pose_in_world(pose: Tensor, transl: Tensor, world_from_camera: Tensor):
+    """The inverse of :func:`pose_in_camera`: world-frame pose and root."""
+    rotation = world_from_camera[:, :3, :3]
+    root = rotation @ CAMERA_FROM_BODY.to(pose) @ pose[:, 0]
+    position = (rotation @ transl[..., None])[..., 0] + world_from_camera[:, :3, 3]
+    return torch.cat([root[:, None], pose[:, 1:]], dim=1), position

@@ -1,0 +1,152 @@
+"""What the ObjectNet and HumanNet trainers share: the per-frame scene graphs
+and the adversarial steps of the graph discriminator, the time budget, the
+Lightning trainer with its logs and checkpoints, and weights files that carry
+their config."""
+
+from __future__ import annotations
+
+import io
+import json
+import time
+from pathlib import Path
+
+import lightning as L
+import torch
+from torch import Tensor
+from torch_geometric.data import Batch
+
+from humanscene.config import from_dict, to_dict
+from humanscene.constants import CONTACT_SEGMENTS, OBJECT_CATEGORIES
+from humanscene.errors import InputError
+from humanscene.files import write_atomic
+from humanscene.geometry.boxes import Box3D
+from humanscene.graph.scene_graph import build_scene_graph, node_type_ids
+from humanscene.losses.adversarial import discriminator_loss, generator_loss
+
+
+def frame_graphs(
+    objects: Box3D, frames: Tensor, categories: Tensor, human: Box3D, graph
+) -> list:
+    """One scene graph per frame: its objects and its person's 7 segments.
+
+    Args:
+        objects: (K,) boxes of all frames' objects.
+        frames: (K,) frame index of each object.
+        categories: (K,) category indices of the objects.
+        human: (B, 7) each frame's contact-segment boxes.
+        graph: a :class:`~humanscene.config.GraphConfig`.
+    """
+    out = []
+    segment_names = list(CONTACT_SEGMENTS)
+    for b in range(len(human)):
+        chosen = frames == b
+        boxes = Box3D.cat([objects[chosen], human[b]])
+        names = [
+            OBJECT_CATEGORIES[c] for c in categories[chosen].tolist()
+        ] + segment_names
+        types = node_type_ids(names) if graph.node_type else None
+        out.append(build_scene_graph(boxes, types, graph.center))
+    return out
+
+
+def generator_term(discriminator, real: list, fake: list) -> Tensor:
+    """Non-saturating generator loss of the fake graphs. Real and fake go
+    through the discriminator in one batch, so its BatchNorm sees both."""
+    logits = discriminator(Batch.from_data_list(real + fake))
+    return generator_loss(logits[len(real) :])
+
+
+def discriminator_step(
+    module: L.LightningModule, optimizer, real: list, fake: list, weight: float
+) -> Tensor:
+    """One update of ``module.discriminator`` on real against detached fakes."""
+    detached = [g.detach() for g in fake]
+    logits = module.discriminator(Batch.from_data_list(real + detached))
+    loss = discriminator_loss(logits[: len(real)], logits[len(real) :])
+    optimizer.zero_grad()
+    module.manual_backward(weight * loss)
+    optimizer.step()
+    return loss.detach()
+
+
+class TimeBudget(L.Callback):
+    """Stop training once ``minutes`` of training have passed (0: no limit)."""
+
+    def __init__(self, minutes: float) -> None:
+        self.minutes = minutes
+        self.started: float | None = None
+
+    def on_train_batch_end(self, trainer, *_) -> None:
+        if self.started is None:
+            self.started = time.monotonic()
+        if self.minutes and time.monotonic() - self.started > 60 * self.minutes:
+            trainer.should_stop = True
+
+
+def make_trainer(out: Path, config, steps_per_epoch: int, progress: bool) -> L.Trainer:
+    """A CPU/GPU Lightning trainer: CSV and TensorBoard logs under ``out``,
+    ``checkpoints/last.ckpt`` for resuming, and the config's time budget."""
+    from lightning.pytorch.callbacks import ModelCheckpoint
+    from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
+
+    return L.Trainer(
+        max_epochs=config.epochs,
+        accelerator="auto",
+        devices=1,
+        precision=config.precision,
+        logger=[
+            CSVLogger(out, name="logs"),
+            TensorBoardLogger(out, name="tensorboard"),
+        ],
+        callbacks=[
+            ModelCheckpoint(dirpath=out / "checkpoints", save_last=True, save_top_k=0),
+            TimeBudget(config.minutes),
+        ],
+        enable_progress_bar=progress,
+        enable_model_summary=False,
+        log_every_n_steps=min(10, max(1, steps_per_epoch)),
+    )
+
+
+def last_checkpoint(out: Path, resume: bool) -> Path | None:
+    """``out/checkpoints/last.ckpt`` when resuming (an error if there is none)."""
+    last = out / "checkpoints" / "last.ckpt"
+    if resume and not last.exists():
+        raise InputError(f"{out}: nothing to resume (no checkpoints/last.ckpt)")
+    return last if resume else None
+
+
+def save_weights(net: torch.nn.Module, config, path: Path) -> None:
+    """Weights and the network's config in one file, loadable with ``weights_only``."""
+    buffer = io.BytesIO()
+    torch.save(
+        {"state_dict": net.state_dict(), "config": json.dumps(to_dict(config))}, buffer
+    )
+    write_atomic(path, buffer.getvalue())
+
+
+def load_weights(path: str | Path, config_cls, build, what: str):
+    """A network saved by :func:`save_weights`: ``build(config)`` makes it, then
+    the weights are loaded (no code runs on load). Errors name the file."""
+    path = Path(path)
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such checkpoint") from None
+    except Exception as error:  # torch.load fails in many ways on foreign files
+        raise InputError(f"{path}: not a readable checkpoint ({error})") from None
+    try:
+        net = build(from_dict(config_cls, json.loads(data["config"])))
+        net.load_state_dict(data["state_dict"])
+    except (
+        KeyError,
+        TypeError,
+        RuntimeError,
+        ValueError,
+        InputError,
+        json.JSONDecodeError,
+    ) as error:
+        raise InputError(
+            f"{path}: not a {what} checkpoint of this humanscene ({error})"
+        ) from None
+    return net.eval()

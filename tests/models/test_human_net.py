@@ -1,0 +1,119 @@
+import pytest
+import torch
+
+from humanscene.config import HumanNetConfig
+from humanscene.geometry.rotations import rotation_z
+from humanscene.geometry.transforms import project
+from humanscene.models.human_net import (
+    CAMERA_FROM_BODY,
+    HumanNet,
+    HumanParams,
+    bbox_info,
+    camera_frame_body,
+    crop_to_full_translation,
+    full_to_crop_camera,
+    person_crop_boxes,
+    pose_in_camera,
+    pose_in_world,
+)
+
+K = torch.tensor([[[300.0, 0, 190], [0, 300, 110], [0, 0, 1]]])
+
+
+def test_camera_from_body_is_a_rotation_taking_up_to_image_up():
+    assert torch.allclose(CAMERA_FROM_BODY @ CAMERA_FROM_BODY.T, torch.eye(3))
+    assert torch.det(CAMERA_FROM_BODY) > 0
+    up, facing = torch.tensor([0.0, 0, 1]), torch.tensor([0.0, -1, 0])
+    assert torch.equal(CAMERA_FROM_BODY @ up, torch.tensor([0.0, -1, 0]))
+    assert torch.equal(CAMERA_FROM_BODY @ facing, torch.tensor([0.0, 0, -1]))
+
+
+def test_crop_camera_gives_back_the_translation_and_its_projection(anny_body):
+    """A body at a known translation: its crop camera (from the crop box around
+    its projection) turns back into that translation, and the root's
+    perspective projection lands where the weak-perspective crop camera puts it."""
+    transl = torch.tensor([[0.4, 0.2, 3.5]])
+    out = anny_body(torch.eye(3).expand(1, 24, 3, 3), anny_body.mean_shape()[None],
+                    torch.zeros(1, 3))  # fmt: skip
+    vertices = out.vertices @ CAMERA_FROM_BODY.T + transl[:, None]
+    pixels = project(vertices, K)[0]
+    box = torch.cat([pixels.amin(0), pixels.amax(0)])[None]
+    crop = person_crop_boxes(box)
+    camera = full_to_crop_camera(transl, crop, K)
+    assert torch.allclose(crop_to_full_translation(camera, crop, K), transl, atol=1e-5)
+    root_pixel = project(transl[:, None], K)[0, 0]
+    centre = (crop[0, :2] + crop[0, 2:]) / 2
+    side = crop[0, 2] - crop[0, 0]
+    s, tx, ty = camera[0]
+    weak = centre + side / 2 * s * torch.stack([tx, ty])
+    assert torch.allclose(root_pixel, weak, atol=1e-3)
+    assert 0.5 < s < 1.5  # the crop holds the body at about the regressor's scale
+
+
+def test_person_crop_boxes_and_bbox_info():
+    crop = person_crop_boxes(torch.tensor([[100.0, 20, 140, 220]]))
+    assert torch.allclose(crop, torch.tensor([[10.0, 10, 230, 230]]))
+    info = bbox_info(torch.tensor([[40.0, -10, 340, 290]]), K)
+    # centre (190, 140) is 0 and 30 px from the principal point; side 300 = f
+    assert torch.allclose(info, torch.tensor([[0.0, 0.28, (1 - 0.24) / 0.06]]))
+
+
+def test_pose_frames_round_trip(rng):
+    pose = rotation_z(torch.rand(2, 24, generator=rng) * 6)
+    transl = torch.randn(2, 3, generator=rng)
+    world_from_camera = torch.eye(4).repeat(2, 1, 1)
+    world_from_camera[:, :3, :3] = rotation_z(torch.tensor([0.3, -1.2]))
+    world_from_camera[:, :3, 3] = torch.tensor([1.0, -2, 1.5])
+    camera_pose, camera_root = pose_in_camera(pose, transl, world_from_camera)
+    back_pose, back_root = pose_in_world(camera_pose, camera_root, world_from_camera)
+    assert torch.allclose(back_pose, pose, atol=1e-5)
+    assert torch.allclose(back_root, transl, atol=1e-5)
+
+
+def test_camera_frame_body_matches_the_world_body(anny_body, rng):
+    """The body built in HumanNet's camera frames, moved to the world, is the
+    body model's own world-frame output."""
+    pose = rotation_z(torch.rand(1, 24, generator=rng) * 0.5)
+    transl = torch.tensor([[0.5, 2.0, 0.9]])
+    world_from_camera = torch.eye(4)[None].clone()
+    world_from_camera[0, :3, :3] = torch.tensor([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])
+    world_from_camera[0, :3, 3] = torch.tensor([0.0, -1.0, 1.2])
+    shape = anny_body.mean_shape()[None]
+    world = anny_body(pose, shape, transl).vertices
+    camera_pose, camera_root = pose_in_camera(pose, transl, world_from_camera)
+    params = HumanParams(camera_pose, shape, torch.zeros(1, 3), camera_root)
+    vertices, _ = camera_frame_body(anny_body, params)
+    rotation, offset = world_from_camera[0, :3, :3], world_from_camera[0, :3, 3]
+    assert torch.allclose(vertices @ rotation.T + offset, world, atol=1e-4)
+
+
+@pytest.mark.parametrize("relation", [False, True])
+def test_human_net_outputs(relation, rng):
+    config = HumanNetConfig(
+        backbone="resnet18", crop_size=64, object_backbone="resnet18",
+        object_crop_size=32, relation=relation,
+    )  # fmt: skip
+    net = HumanNet(config).eval()
+    crops = torch.randn(2, 3, 64, 64, generator=rng)
+    boxes = torch.tensor([[10.0, 10, 110, 110], [50.0, 20, 150, 120]])
+    objects = {
+        "object_crops": torch.randn(3, 3, 32, 32, generator=rng),
+        "object_boxes": torch.tensor(
+            [[0.0, 0, 50, 50], [60.0, 60, 90, 99], [5, 5, 9, 9]]
+        ),
+        "object_frames": torch.tensor([0, 0, 1]),
+    }
+    out = net(crops, boxes, K.expand(2, 3, 3), **(objects if relation else {}))
+    assert out.pose.shape == (2, 24, 3, 3) and out.shape.shape == (2, 6)
+    assert ((out.shape > 0) & (out.shape < 1)).all()  # anny phenotypes
+    assert torch.allclose(
+        out.pose @ out.pose.transpose(-1, -2), torch.eye(3), atol=1e-5
+    )
+    assert (out.transl[:, 2] > 0).all()
+    if relation:
+        with pytest.raises(ValueError, match="pass them"):
+            net(crops, boxes, K.expand(2, 3, 3))
+        moved = dict(objects, object_boxes=objects["object_boxes"] + 20)
+        assert not torch.allclose(
+            net(crops, boxes, K.expand(2, 3, 3), **moved).camera, out.camera
+        )

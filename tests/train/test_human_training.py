@@ -1,0 +1,106 @@
+import json
+
+import pytest
+import torch
+
+from humanscene.cli import main
+from humanscene.config import HumanTrainConfig, apply_overrides
+from humanscene.errors import InputError
+from humanscene.graph import degree_histogram
+from humanscene.train.human import (
+    HumanFrames,
+    HumanModule,
+    collate,
+    load_human_net,
+    run_train_human,
+)
+from humanscene.train.shared import frame_graphs, generator_term
+
+TINY = [
+    "model.backbone=resnet18",
+    "model.crop_size=64",
+    "model.object_backbone=resnet18",
+    "model.object_crop_size=32",
+    "model.hidden=64",
+    "precision=32",
+    "batch_size=3",
+]
+
+
+@pytest.fixture(scope="module")
+def frames(synth_root, anny_body):
+    return HumanFrames(synth_root, "all", anny_body)
+
+
+def tiny(*extra) -> HumanTrainConfig:
+    return apply_overrides(HumanTrainConfig(), [*TINY, *extra])
+
+
+def test_frames_carry_the_person(frames):
+    item = frames[0]
+    assert item["pose"].shape == (24, 3, 3) and item["shape"].shape == (6,)
+    assert item["kind"] in ("stand", "sit", "lie", "touch")
+    assert item["occlusion"].shape[1:] == (0, 0)  # masks are not read
+
+
+def test_a_few_steps_on_one_batch_lower_the_loss(frames, anny_body):
+    torch.manual_seed(0)
+    module = HumanModule(tiny("model.dropout=0"), anny_body)
+    batch = collate([frames[i] for i in range(3)])
+    optimizer = torch.optim.Adam(module.net.parameters(), lr=1e-3)  # the paper's
+    module.net.train()
+    losses = []
+    for _ in range(6):
+        loss, _, _ = module.human_loss(batch, batch.person_boxes)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    assert losses[-1] < 0.8 * losses[0], losses
+
+
+def test_adversarial_gradient_reaches_the_regressor(frames, anny_body):
+    batch = collate([frames[i] for i in range(3)])
+    objects = batch.objects
+    graphs = frame_graphs(
+        objects.gt, objects.frames, objects.categories, objects.human,
+        HumanTrainConfig().graph,
+    )  # fmt: skip
+    module = HumanModule(tiny("gan=true"), anny_body, degree_histogram(graphs))
+    assert module.discriminator is not None
+    assert HumanModule(tiny(), anny_body).discriminator is None
+    module.net.eval()
+    _, vertices, _ = module.human_loss(batch, batch.person_boxes)
+    real, fake = module.adversarial_graphs(vertices, batch)
+    generator_term(module.discriminator, real, fake).backward()
+    for decoder in module.net.decoders:
+        assert decoder.weight.grad is not None and decoder.weight.grad.abs().sum() > 0
+    assert module.net.trunk.stem[0].weight.grad.abs().sum() > 0
+
+
+def test_a_short_run_resumes_reloads_and_evaluates(synth_root, tmp_path, capsys):
+    config = tiny("epochs=1", "gan=true")
+    metrics = run_train_human(synth_root, tmp_path, config, progress=False)
+    for key in ("mpjpe", "v2v", "pa_mpjpe", "pa_v2v", "non_collision", "contact"):
+        assert key in metrics and metrics[key] >= 0
+    assert 0 <= metrics["non_collision"] <= 1
+    assert metrics["people"] == sum(
+        row["count"] for row in metrics["per_interaction"].values()
+    )
+    resumed = run_train_human(
+        synth_root, tmp_path, apply_overrides(config, ["epochs=2"]), resume=True,
+        progress=False,
+    )  # fmt: skip
+    assert resumed["epochs_run"] == 2
+    net = load_human_net(tmp_path / "humannet.pt")
+    assert net.config.crop_size == 64
+    out = tmp_path / "eval"
+    args = ["eval", "human", "--data", str(synth_root), "--split", "test"]
+    assert (
+        main([*args, "--ckpt", str(tmp_path / "humannet.pt"), "--out", str(out)]) == 0
+    )
+    saved = json.loads((out / "metrics.json").read_text())
+    assert saved["people"] == metrics["people"]
+    assert "| all |" in capsys.readouterr().out
+    with pytest.raises(InputError, match="not a HumanNet checkpoint"):
+        load_human_net(tmp_path / "checkpoints" / "last.ckpt")
