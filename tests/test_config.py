@@ -41,3 +41,16 @@ def test_save_load_round_trip(tmp_path):
     (tmp_path / "bad.json").write_text('{"type": "Other"}')
     with pytest.raises(InputError, match="holds a Other config"):
         load_config(DiscriminatorTrainConfig, tmp_path / "bad.json")
+
+
+def test_presets_apply_the_settings_each_config_has():
+    from humanscene.config import HumanTrainConfig, ObjectTrainConfig, apply_preset
+
+    human = apply_preset(HumanTrainConfig(), "light").model
+    assert (human.backbone, human.crop_size) == ("resnet18", 128)
+    assert (human.object_backbone, human.object_crop_size) == ("resnet18", 64)
+    objects = apply_preset(ObjectTrainConfig(), "light").model
+    assert (objects.backbone, objects.crop_size) == ("resnet18", 128)
+    assert apply_preset(HumanTrainConfig(), "paper").model.backbone == "resnet50"
+    with pytest.raises(InputError, match="unknown preset"):
+        apply_preset(ObjectTrainConfig(), "huge")

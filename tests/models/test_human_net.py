@@ -117,3 +117,18 @@ def test_human_net_outputs(relation, rng):
         assert not torch.allclose(
             net(crops, boxes, K.expand(2, 3, 3), **moved).camera, out.camera
         )
+
+
+def test_human_net_takes_its_sizes_from_the_body_model(fake_smplx_file, rng):
+    from humanscene.body import load_body_model
+    from humanscene.train.human import build_human_net
+
+    body = load_body_model("smplx", model_path=fake_smplx_file)
+    config = HumanNetConfig(backbone="resnet18", crop_size=64, relation=False)
+    net = build_human_net(config, body).eval()
+    crops = torch.randn(1, 3, 64, 64, generator=rng)
+    out = net(crops, torch.tensor([[10.0, 10, 110, 110]]), K)
+    assert out.pose.shape == (1, 22, 3, 3) and out.shape.shape == (1, 10)
+    assert net.shape_range is None  # SMPL-X betas are unbounded
+    vertices, joints = camera_frame_body(body, out)
+    assert vertices.shape == (1, 10475, 3) and joints.shape == (1, 24, 3)

@@ -242,9 +242,11 @@ class HumanNet(nn.Module):
 
 
 def camera_frame_body(body, params: HumanParams):
-    """Vertices and joints (camera frame) of HumanNet's output through ``body``."""
+    """Vertices and joints (camera frame) of HumanNet's output through ``body``,
+    in float32 even under autocast (bfloat16 skinning is off by millimetres)."""
     rest = torch.zeros_like(params.transl)
-    out = body(params.pose, params.shape, rest)
+    with torch.autocast(rest.device.type, enabled=False):
+        out = body(params.pose.float(), params.shape.float(), rest.float())
     turn = CAMERA_FROM_BODY.to(params.transl)
     vertices = out.vertices.to(rest) @ turn.T + params.transl[:, None]
     joints = out.joints.to(rest) @ turn.T + params.transl[:, None]

@@ -62,6 +62,7 @@ MODEL_FILE = "humannet.pt"
 POSE_COLUMNS = ("mpjpe", "v2v", "pa_mpjpe", "pa_v2v")
 PHYSICAL_COLUMNS = ("non_collision", "contact", "contact_tolerant")
 KINDS = ("stand", "sit", "lie", "touch")
+MIN_DEPTH = 0.1  # metres, for the 2D joint term
 
 
 @dataclass
@@ -165,8 +166,10 @@ def human_inputs(net: HumanNet, batch: HumanBatch, person_boxes: Tensor) -> dict
 
 def crop_keypoints(joints_cam: Tensor, K: Tensor, crop_boxes: Tensor) -> Tensor:
     """Joints (B, N, 3) projected into the full image, then into the crop's
-    [-1, 1] coordinates."""
-    pixels = project(joints_cam, K)
+    [-1, 1] coordinates. Depths are clamped at 10 cm, so a wild early camera
+    guess cannot blow the loss up."""
+    depth = joints_cam[..., 2:].clamp_min(MIN_DEPTH)
+    pixels = project(torch.cat([joints_cam[..., :2], depth], dim=-1), K)
     centre = (crop_boxes[:, None, :2] + crop_boxes[:, None, 2:]) / 2
     half = (crop_boxes[:, 2] - crop_boxes[:, 0])[:, None, None] / 2
     return (pixels - centre) / half
