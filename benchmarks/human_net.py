@@ -17,8 +17,7 @@ import torch
 
 from humanscene.body import load_body_model
 from humanscene.config import HumanTrainConfig, apply_preset
-from humanscene.data.crops import crop_images
-from humanscene.models.human_net import camera_frame_body, person_crop_boxes
+from humanscene.models.human_net import camera_frame_body, human_net_inputs
 from humanscene.train.human import build_human_net
 
 
@@ -45,17 +44,8 @@ def main() -> None:
                     torch.no_grad(),
                     torch.autocast("cpu", torch.bfloat16, enabled=precision == "bf16"),
                 ):
-                    crop_boxes = person_crop_boxes(person, config.crop_scale)
-                    crops = crop_images(image, crop_boxes, frames[:1], config.crop_size)
-                    objects = crop_images(image, boxes, frames, config.object_crop_size)
-                    pred = net(
-                        crops.contiguous(memory_format=torch.channels_last),
-                        crop_boxes,
-                        K,
-                        objects.contiguous(memory_format=torch.channels_last),
-                        boxes,
-                        frames,
-                    )
+                    inputs = human_net_inputs(config, image, person, K, boxes, frames)
+                    pred = net(**inputs)
                 camera_frame_body(body, pred)
 
             person_forward()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from humanscene import __version__
 from humanscene.errors import InputError
@@ -157,6 +158,38 @@ def run_eval_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_reconstruct_command(args: argparse.Namespace) -> int:
+    """``humanscene reconstruct IMAGE``: one photo to scene files."""
+    from humanscene.data.detections import Detections
+    from humanscene.data.images import read_rgb
+    from humanscene.export import export_scene
+    from humanscene.infer import Reconstructor
+    from humanscene.scene import Camera
+
+    if args.object_ckpt is None or args.human_ckpt is None:
+        raise InputError(
+            "reconstruct needs --object-ckpt RUN/objectnet.pt and --human-ckpt "
+            "RUN/humannet.pt (shipped default weights are not in this version yet)"
+        )
+    if args.detections is None:
+        raise InputError(
+            "reconstruct needs --detections FILE (objects and people with 2D boxes; "
+            "see the README)"
+        )
+    image = read_rgb(args.image)
+    height, width = image.shape[:2]
+    detections = Detections.load(args.detections, width, height)
+    camera = Camera.load(args.camera) if args.camera else None
+    reconstructor = Reconstructor.from_checkpoint(
+        args.object_ckpt, args.human_ckpt, args.precision
+    )
+    scene = reconstructor(image, detections, camera)
+    scene.image = str(Path(args.image).resolve())
+    for path in export_scene(scene, image, args.out, reconstructor.body):
+        print(path)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="humanscene",
@@ -218,6 +251,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", required=True, help="folder for metrics.json, metrics.md"
     )
     evaluate.set_defaults(handler=run_eval_command)
+
+    reconstruct = commands.add_parser(
+        "reconstruct", help="one image with its detections -> scene files"
+    )
+    reconstruct.add_argument("image", help="an RGB image file")
+    reconstruct.add_argument("--detections", help="detections JSON (see README)")
+    reconstruct.add_argument("--camera", help="camera JSON (K, width, height, pose)")
+    reconstruct.add_argument("--out", required=True, help="folder for the outputs")
+    reconstruct.add_argument("--object-ckpt", help="RUN/objectnet.pt")
+    reconstruct.add_argument("--human-ckpt", help="RUN/humannet.pt")
+    reconstruct.add_argument("--precision", choices=["bf16", "32"], default="bf16")
+    reconstruct.set_defaults(handler=run_reconstruct_command)
     return parser
 
 

@@ -207,6 +207,26 @@ class Camera:
             world_from_camera=data.get("world_from_camera", torch.eye(4)),
         )
 
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Camera:
+        """A camera file: ``{"K": 3x3, "width", "height", "world_from_camera":
+        4x4 (optional)}``, as the ``camera`` entry of ``scene.json``."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise SceneFormatError(f"{path}: no such camera file") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise SceneFormatError(
+                f"{path}: not a readable JSON file ({error})"
+            ) from None
+        if not isinstance(data, dict):
+            raise SceneFormatError(f"{path}: expected a JSON object")
+        try:
+            return cls.from_dict(data)
+        except SceneFormatError as error:
+            raise SceneFormatError(f"{path}: {error}") from None
+
 
 @dataclass
 class SceneObject:

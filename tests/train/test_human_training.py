@@ -47,7 +47,7 @@ def test_a_few_steps_on_one_batch_lower_the_loss(frames, anny_body):
     torch.manual_seed(0)
     module = HumanModule(tiny("model.dropout=0"), anny_body)
     batch = collate([frames[i] for i in range(3)])
-    optimizer = torch.optim.Adam(module.net.parameters(), lr=1e-3)  # the paper's
+    optimizer = torch.optim.Adam(module.net.parameters(), lr=module.config.lr)
     module.net.train()
     losses = []
     for _ in range(6):

@@ -81,7 +81,7 @@ def test_gan_switch_adds_a_generator_gradient(frames):
 
 
 def test_a_short_run_resumes_and_reloads(synth_root, tmp_path, capsys):
-    config = tiny("epochs=1", "gan=true", "model.mask=true")
+    config = tiny("epochs=1", "gan=true", "model.mask=true", "schedule=cosine")
     metrics = run_train_object(synth_root, tmp_path, config, progress=False)
     for key in (
         "iou3d",

@@ -38,7 +38,14 @@ def similarity_procrustes(source: Tensor, target: Tensor) -> Similarity:
 
     Returns:
         The batched Similarity; ``.apply(source)`` is the aligned source.
+        Computed in at least float32, also under autocast.
     """
+    dtype = torch.promote_types(source.dtype, torch.float32)
+    with torch.autocast(source.device.type, enabled=False):
+        return _similarity(source.to(dtype), target.to(dtype))
+
+
+def _similarity(source: Tensor, target: Tensor) -> Similarity:
     mu_source = source.mean(dim=-2, keepdim=True)
     mu_target = target.mean(dim=-2, keepdim=True)
     x1, x2 = source - mu_source, target - mu_target

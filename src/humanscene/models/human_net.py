@@ -24,6 +24,7 @@ import torch
 from torch import Tensor, nn
 
 from humanscene.config import HumanNetConfig
+from humanscene.data.crops import crop_images
 from humanscene.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
 from humanscene.models.backbones import ResNetTrunk
 from humanscene.models.relation import RelationNet
@@ -271,3 +272,37 @@ def pose_in_world(pose: Tensor, transl: Tensor, world_from_camera: Tensor):
     root = rotation @ CAMERA_FROM_BODY.to(pose) @ pose[:, 0]
     position = (rotation @ transl[..., None])[..., 0] + world_from_camera[:, :3, 3]
     return torch.cat([root[:, None], pose[:, 1:]], dim=1), position
+
+
+def human_net_inputs(
+    config: HumanNetConfig,
+    images: Tensor,
+    person_boxes: Tensor,
+    K: Tensor,
+    object_boxes: Tensor | None = None,
+    object_frames: Tensor | None = None,
+) -> dict:
+    """HumanNet's keyword inputs for one person per image (B images, (B, 4)
+    person boxes, (B, 3, 3) intrinsics) and, with ``relation``, the images'
+    object boxes: the one preprocessing path of training, evaluation and
+    inference."""
+    crop_boxes = person_crop_boxes(person_boxes, config.crop_scale)
+    frames = torch.arange(len(images), device=images.device)
+    crops = crop_images(images, crop_boxes, frames, config.crop_size)
+    inputs = {
+        "crops": crops.contiguous(memory_format=torch.channels_last),
+        "crop_boxes": crop_boxes,
+        "K": K,
+    }
+    if config.relation:
+        if object_boxes is None or object_frames is None:
+            raise ValueError("this HumanNet relates people to objects; pass them")
+        object_crops = crop_images(
+            images, object_boxes, object_frames, config.object_crop_size
+        )
+        inputs.update(
+            object_crops=object_crops.contiguous(memory_format=torch.channels_last),
+            object_boxes=object_boxes,
+            object_frames=object_frames,
+        )
+    return inputs

@@ -17,7 +17,7 @@ the residuals of the chosen bins, the size and the offset).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import torch
 from torch import Tensor
@@ -68,6 +68,10 @@ class BoxParams:
     @property
     def yaw_bin(self) -> Tensor:
         return self.yaw_logits.argmax(-1)
+
+    def float(self) -> BoxParams:
+        """All fields in float32 (after an autocast forward)."""
+        return BoxParams(*(getattr(self, f.name).float() for f in fields(self)))
 
     @property
     def distance_bin(self) -> Tensor:

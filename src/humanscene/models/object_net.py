@@ -31,6 +31,7 @@ from torch import Tensor, nn
 
 from humanscene.config import ObjectNetConfig
 from humanscene.constants import OBJECT_CATEGORIES
+from humanscene.data.crops import crop_images, crop_masks
 from humanscene.models.backbones import ResNetTrunk
 from humanscene.models.object_boxes import DISTANCE_BINS, YAW_BINS, BoxParams
 from humanscene.models.relation import RelationNet
@@ -159,3 +160,22 @@ class ObjectNet(nn.Module):
             distance_residual=distance[:, DISTANCE_BINS:],
             offset=self.offset_head(x),
         )
+
+
+def object_net_inputs(
+    config: ObjectNetConfig,
+    images: Tensor,
+    boxes2d: Tensor,
+    frames: Tensor,
+    occlusion: Tensor | None,
+) -> tuple[Tensor, Tensor | None]:
+    """Crops (channels-last) and, with ``mask``, occlusion-mask crops of
+    ``boxes2d``: the one preprocessing path of training, evaluation and
+    inference. ``occlusion`` is (K, H, W), needed only with ``mask``."""
+    crops = crop_images(images, boxes2d, frames, config.crop_size)
+    crops = crops.contiguous(memory_format=torch.channels_last)
+    if not config.mask:
+        return crops, None
+    if occlusion is None:
+        raise ValueError("this ObjectNet uses occlusion masks; pass them")
+    return crops, crop_masks(occlusion, boxes2d, config.crop_size)

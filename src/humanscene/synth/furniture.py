@@ -435,3 +435,27 @@ def make_furniture(category: str, rng: np.random.Generator) -> Furniture:
 
     piece.colors = {"frame": pick(_FRAME_COLORS), "soft": pick(_SOFT_COLORS)}
     return piece
+
+
+def template_furniture(category: str, size, seed: int = 0) -> Furniture:
+    """The category's template piece stretched to fill a box of ``size`` (the
+    mesh a reconstruction gives a predicted box). Unknown categories get a
+    plain box."""
+    size = np.asarray(size, float)
+    if category not in MAKERS:
+        return Furniture(category, size, [Part("box", np.zeros(3), size)])
+    piece = make_furniture(category, np.random.default_rng(seed))
+    factor = size / piece.size
+    return Furniture(
+        category,
+        size,
+        [
+            Part(p.name, p.center * factor, p.size * factor, p.material)
+            for p in piece.parts
+        ],
+        [
+            Surface(s.kind, s.center * factor, s.size * factor[:2])
+            for s in piece.surfaces
+        ],
+        piece.colors,
+    )

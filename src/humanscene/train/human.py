@@ -25,7 +25,7 @@ import torch
 from torch import Tensor
 
 from humanscene.config import HumanNetConfig, HumanTrainConfig, save_config
-from humanscene.data.crops import crop_images, jitter_boxes
+from humanscene.data.crops import jitter_boxes
 from humanscene.files import write_atomic
 from humanscene.geometry.transforms import camera_to_world, project
 from humanscene.graph.scene_graph import degree_histogram, segment_boxes
@@ -42,7 +42,7 @@ from humanscene.models.human_net import (
     HumanNet,
     HumanParams,
     camera_frame_body,
-    person_crop_boxes,
+    human_net_inputs,
     pose_in_camera,
 )
 from humanscene.train.discriminator import node_dim
@@ -55,7 +55,9 @@ from humanscene.train.shared import (
     last_checkpoint,
     load_weights,
     make_trainer,
+    network_schedule,
     save_weights,
+    step_schedule,
 )
 
 MODEL_FILE = "humannet.pt"
@@ -138,30 +140,16 @@ def build_human_net(config: HumanNetConfig, body=None) -> HumanNet:
 
 
 def human_inputs(net: HumanNet, batch: HumanBatch, person_boxes: Tensor) -> dict:
-    """HumanNet's inputs for people in ``person_boxes``: the one preprocessing
-    path of training, evaluation and inference."""
-    config = net.config
-    images = batch.objects.images
-    crop_boxes = person_crop_boxes(person_boxes, config.crop_scale)
-    frames = torch.arange(len(images), device=images.device)
-    inputs = {
-        "crops": crop_images(images, crop_boxes, frames, config.crop_size),
-        "crop_boxes": crop_boxes,
-        "K": batch.K,
-    }
-    if config.relation:
-        objects = batch.objects
-        inputs.update(
-            object_crops=crop_images(
-                images, objects.boxes2d, objects.frames, config.object_crop_size
-            ),
-            object_boxes=objects.boxes2d,
-            object_frames=objects.frames,
-        )
-    for name in ("crops", "object_crops"):
-        if name in inputs:
-            inputs[name] = inputs[name].contiguous(memory_format=torch.channels_last)
-    return inputs
+    """HumanNet's inputs for the batch's people in ``person_boxes``."""
+    objects = batch.objects
+    return human_net_inputs(
+        net.config,
+        objects.images,
+        person_boxes,
+        batch.K,
+        objects.boxes2d,
+        objects.frames,
+    )
 
 
 def crop_keypoints(joints_cam: Tensor, K: Tensor, crop_boxes: Tensor) -> Tensor:
@@ -216,7 +204,9 @@ class HumanModule(L.LightningModule):
                     self.discriminator.parameters(), lr=self.config.disc_lr
                 )
             )
-        return optimizers
+        total = self.trainer.estimated_stepping_batches
+        schedule = network_schedule(optimizers[0], self.config.schedule, total)
+        return optimizers if schedule is None else (optimizers, [schedule])
 
     def weighted_loss(self, terms: HumanLossTerms) -> Tensor:
         c = self.config
@@ -288,6 +278,7 @@ class HumanModule(L.LightningModule):
         opt_net.zero_grad()
         self.manual_backward(loss)
         opt_net.step()
+        step_schedule(self)
         if self.discriminator is not None:
             logs["train/discriminator"] = discriminator_step(
                 self, optimizers[1], real, fake, c.lambda_disc

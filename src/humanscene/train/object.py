@@ -31,8 +31,6 @@ from humanscene.config import (
 )
 from humanscene.constants import OBJECT_CATEGORIES
 from humanscene.data.crops import (
-    crop_images,
-    crop_masks,
     image_tensor,
     jitter_boxes,
     occlusion_masks,
@@ -45,7 +43,7 @@ from humanscene.losses.object import object_loss_terms
 from humanscene.metrics.boxes import box_errors, image_boxes, iou_2d, summarize_boxes
 from humanscene.models.discriminator import GraphDiscriminator
 from humanscene.models.object_boxes import category_ids, decode_boxes, encode_boxes
-from humanscene.models.object_net import ObjectNet
+from humanscene.models.object_net import ObjectNet, object_net_inputs
 from humanscene.train.discriminator import node_dim
 from humanscene.train.shared import (
     discriminator_step,
@@ -54,7 +52,9 @@ from humanscene.train.shared import (
     last_checkpoint,
     load_weights,
     make_trainer,
+    network_schedule,
     save_weights,
+    step_schedule,
 )
 
 MODEL_FILE = "objectnet.pt"
@@ -177,12 +177,10 @@ def collate(frames: list[dict]) -> ObjectBatch:
 
 
 def network_inputs(net: ObjectNet, batch: ObjectBatch, boxes2d: Tensor):
-    """Crops (and occlusion-mask crops) of ``boxes2d`` for the network: the one
-    preprocessing path of training, evaluation and inference."""
-    size = net.config.crop_size
-    crops = crop_images(batch.images, boxes2d, batch.frames, size)
-    masks = crop_masks(batch.occlusion, boxes2d, size) if net.config.mask else None
-    return crops, masks
+    """Crops (and occlusion-mask crops) of ``boxes2d`` in the batch's images."""
+    return object_net_inputs(
+        net.config, batch.images, boxes2d, batch.frames, batch.occlusion
+    )
 
 
 class ObjectModule(L.LightningModule):
@@ -211,7 +209,9 @@ class ObjectModule(L.LightningModule):
                     self.discriminator.parameters(), lr=self.config.disc_lr
                 )
             )
-        return optimizers
+        total = self.trainer.estimated_stepping_batches
+        schedule = network_schedule(optimizers[0], self.config.schedule, total)
+        return optimizers if schedule is None else (optimizers, [schedule])
 
     def weighted_loss(self, terms) -> Tensor:
         c = self.config
@@ -227,7 +227,6 @@ class ObjectModule(L.LightningModule):
         """The weighted Total3D loss for crops of ``boxes2d``; also the
         predictions and the unweighted terms."""
         crops, masks = network_inputs(self.net, batch, boxes2d)
-        crops = crops.contiguous(memory_format=torch.channels_last)
         pred = self.net(crops, masks, boxes2d, batch.categories, batch.frames, batch.K)
         target = encode_boxes(
             batch.gt, boxes2d, batch.categories, batch.K, batch.world_from_camera
@@ -276,6 +275,7 @@ class ObjectModule(L.LightningModule):
         opt_net.zero_grad()
         self.manual_backward(loss)
         opt_net.step()
+        step_schedule(self)
         if self.discriminator is not None:
             logs["train/discriminator"] = discriminator_step(
                 self, optimizers[1], real, fake, c.lambda_disc
@@ -295,7 +295,7 @@ def predict_boxes(net: ObjectNet, batch: ObjectBatch) -> Box3D:
     """World boxes of a batch's objects from their given 2D boxes."""
     crops, masks = network_inputs(net, batch, batch.boxes2d)
     pred = net(
-        crops.contiguous(memory_format=torch.channels_last),
+        crops,
         masks,
         batch.boxes2d,
         batch.categories,

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import time
 from pathlib import Path
 
@@ -67,6 +68,28 @@ def discriminator_step(
     module.manual_backward(weight * loss)
     optimizer.step()
     return loss.detach()
+
+
+def network_schedule(optimizer, schedule: str, total_steps: int):
+    """The learning-rate schedule of a network's optimizer: ``"constant"`` (None)
+    or ``"cosine"`` (from the set rate down to 0 over ``total_steps``)."""
+    if schedule == "constant":
+        return None
+    if schedule != "cosine":
+        raise InputError(f"schedule must be 'constant' or 'cosine'; got {schedule!r}")
+    total = max(1, total_steps)
+
+    def factor(step: int) -> float:
+        return 0.5 * (1 + math.cos(math.pi * min(step, total) / total))
+
+    return torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
+
+
+def step_schedule(module: L.LightningModule) -> None:
+    """Advance the network's schedule by one step (manual optimisation)."""
+    schedulers = module.lr_schedulers()
+    if schedulers is not None:
+        (schedulers[0] if isinstance(schedulers, list) else schedulers).step()
 
 
 class TimeBudget(L.Callback):

@@ -1,0 +1,153 @@
+"""2D detections a reconstruction starts from, and their JSON file.
+
+```json
+{
+  "objects": [
+    {"category": "chair", "box": [x0, y0, x1, y1], "mask": "chair_mask.png"},
+    {"category": "table", "box": [x0, y0, x1, y1]}
+  ],
+  "people": [{"box": [x0, y0, x1, y1], "mask": {"size": [H, W], "counts": [...]}}]
+}
+```
+
+Boxes are pixels in the image. A mask is optional: a PNG path (relative to the
+JSON file; non-zero = inside) or COCO-style RLE as in ``scene.json``. Object
+masks are amodal where the detector gives them so; without one, the box
+stands in (minus the person, as SPEC §6 says for inference).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from humanscene.constants import OBJECT_CATEGORIES
+from humanscene.errors import InputError
+
+
+@dataclass
+class Detection:
+    """One detected element: category (``"person"`` for people), box, mask."""
+
+    category: str
+    box2d: Tensor  # (4,)
+    mask: Tensor | None = None  # (H, W) bool
+
+
+@dataclass
+class Detections:
+    """A frame's detected objects and people."""
+
+    objects: list[Detection] = field(default_factory=list)
+    people: list[Detection] = field(default_factory=list)
+
+    @classmethod
+    def load(cls, path: str | Path, width: int, height: int) -> Detections:
+        """Read and check a detections file for an image of ``width`` x ``height``."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise InputError(f"{path}: no such detections file") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as error:
+            raise InputError(f"{path}: not valid JSON ({error})") from None
+        if not isinstance(data, dict):
+            raise InputError(f"{path}: expected an object with 'objects' and 'people'")
+        unknown = set(data) - {"objects", "people"}
+        if unknown:
+            raise InputError(f"{path}: unknown keys {sorted(unknown)}")
+        out = cls()
+        for kind in ("objects", "people"):
+            items = data.get(kind, [])
+            if not isinstance(items, list):
+                raise InputError(f"{path}: '{kind}' must be a list")
+            for i, item in enumerate(items):
+                where = f"{path}: {kind}[{i}]"
+                getattr(out, kind).append(
+                    _detection(item, kind, where, path.parent, width, height)
+                )
+        return out
+
+    @classmethod
+    def from_scene(cls, scene, object_masks=None, person_masks=None) -> Detections:
+        """Ground-truth detections of a Scene (boxes, and masks when given)."""
+        objects = [
+            Detection(o.category, o.box2d, None if object_masks is None else m)
+            for o, m in zip(
+                scene.objects, object_masks or [None] * len(scene.objects), strict=True
+            )
+        ]
+        people = [
+            Detection("person", h.box2d, None if person_masks is None else m)
+            for h, m in zip(
+                scene.humans, person_masks or [None] * len(scene.humans), strict=True
+            )
+        ]
+        return cls(objects, people)
+
+
+def _detection(item, kind, where, folder: Path, width, height) -> Detection:
+    if not isinstance(item, dict):
+        raise InputError(f"{where}: expected an object")
+    category = "person" if kind == "people" else item.get("category")
+    if kind == "objects" and category not in OBJECT_CATEGORIES:
+        raise InputError(
+            f"{where}: category must be one of {list(OBJECT_CATEGORIES)}; "
+            f"got {category!r}"
+        )
+    box = item.get("box")
+    try:
+        box = torch.tensor(box, dtype=torch.float32)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: box must be 4 numbers [x0, y0, x1, y1]") from None
+    if box.shape != (4,) or not torch.isfinite(box).all():
+        raise InputError(f"{where}: box must be 4 finite numbers [x0, y0, x1, y1]")
+    x0, y0, x1, y1 = box.tolist()
+    if not (x1 > x0 and y1 > y0):
+        raise InputError(
+            f"{where}: box {box.tolist()} is empty (need x1 > x0, y1 > y0)"
+        )
+    if x1 <= 0 or y1 <= 0 or x0 >= width or y0 >= height:
+        raise InputError(
+            f"{where}: box {box.tolist()} lies outside the {width}x{height} image"
+        )
+    box = torch.tensor(
+        [max(x0, 0.0), max(y0, 0.0), min(x1, float(width)), min(y1, float(height))]
+    )
+    mask = item.get("mask")
+    if mask is not None:
+        mask = _mask(mask, where, folder, width, height)
+    return Detection(category, box, mask)
+
+
+def _mask(value, where, folder: Path, width, height) -> Tensor:
+    from humanscene.scene import SceneFormatError, mask_from_rle
+
+    if isinstance(value, str):
+        from PIL import Image, UnidentifiedImageError
+
+        path = folder / value
+        try:
+            with Image.open(path) as image:
+                array = np.asarray(image.convert("L")) > 0
+        except FileNotFoundError:
+            raise InputError(f"{where}: mask file {path} does not exist") from None
+        except (UnidentifiedImageError, OSError):
+            raise InputError(f"{where}: mask file {path} is not an image") from None
+        mask = torch.from_numpy(array.copy())
+    else:
+        try:
+            mask = mask_from_rle(value)
+        except (SceneFormatError, TypeError, KeyError, ValueError) as error:
+            raise InputError(f"{where}: mask is not valid RLE ({error})") from None
+    if tuple(mask.shape) != (height, width):
+        raise InputError(
+            f"{where}: mask is {mask.shape[1]}x{mask.shape[0]}, "
+            f"the image {width}x{height}"
+        )
+    return mask

@@ -1,0 +1,87 @@
+"""Files a person can open: ``scene.json``, ``scene.glb`` (body, objects and
+floor for any glTF viewer), ``overlay.png`` (meshes over the photo) and
+``views.png`` (top and side views, like the paper's Fig. 3). Every file is
+written atomically: a failed export leaves no half-written file."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+from humanscene.files import write_atomic
+from humanscene.scene import Scene
+
+FLOOR_MARGIN = 0.5  # metres of floor around the meshes in scene.glb
+
+
+def png_bytes(image: np.ndarray) -> bytes:
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(image).save(buffer, format="PNG")
+    return buffer.getvalue()
+
+
+def glb_bytes(meshes) -> bytes:
+    """A binary glTF of render meshes (their colours as vertex colours) and a
+    floor under them (z = 0)."""
+    import trimesh
+
+    scene = trimesh.Scene()
+    for i, mesh in enumerate(meshes):
+        colour = np.append(np.clip(mesh.color, 0, 1) * 255, 255).astype(np.uint8)
+        scene.add_geometry(
+            trimesh.Trimesh(
+                mesh.vertices,
+                mesh.faces,
+                vertex_colors=np.tile(colour, (len(mesh.vertices), 1)),
+                process=False,
+            ),
+            node_name=f"mesh_{i}",
+        )
+    points = (
+        np.concatenate([m.vertices for m in meshes]) if meshes else np.zeros((1, 3))
+    )
+    low, high = points.min(0) - FLOOR_MARGIN, points.max(0) + FLOOR_MARGIN
+    floor = np.array(
+        [[low[0], low[1], 0], [high[0], low[1], 0], [high[0], high[1], 0],
+         [low[0], high[1], 0]]
+    )  # fmt: skip
+    scene.add_geometry(
+        trimesh.Trimesh(floor, [[0, 1, 2], [0, 2, 3]], process=False),
+        node_name="floor",
+    )
+    return scene.export(file_type="glb")
+
+
+def export_scene(
+    scene: Scene, image: np.ndarray | None, out: str | Path, body=None
+) -> list[Path]:
+    """Write scene.json, scene.glb, views.png and (with the image) overlay.png.
+
+    Returns:
+        The written paths.
+    """
+    from humanscene.render import Renderer, View
+    from humanscene.render.views import overlay, scene_meshes, top_side_views
+
+    out = Path(out)
+    meshes = scene_meshes(scene, body)
+    files = {
+        "scene.glb": glb_bytes(meshes),
+        "views.png": png_bytes(top_side_views(scene, meshes)),
+    }
+    if image is not None:
+        view = View.from_camera(scene.camera)
+        renderer = Renderer(scene.camera.width, scene.camera.height)
+        files["overlay.png"] = png_bytes(
+            overlay(image, meshes, view, renderer=renderer)
+        )
+    written = []
+    scene.save(out / "scene.json")
+    written.append(out / "scene.json")
+    for name, data in files.items():
+        written.append(write_atomic(out / name, data))
+    return written

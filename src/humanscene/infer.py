@@ -1,0 +1,230 @@
+"""The Reconstructor: one image and its 2D detections -> a Scene, no optimisation.
+
+Per frame: HumanNet regresses the person in the camera frame (its relation
+feature reads the object boxes); the camera's pose is the given one, or, when
+no camera is given, estimated from that body (gravity = the body's up, the
+floor under its lowest vertex; focal length from the image size, SPEC §7);
+ObjectNet then turns every object crop (one batch) into a world box, and each
+box gets its category's template mesh stretched to fill it (parametric parts,
+kept in ``SceneObject.params``). Preprocessing is the training code's
+(``object_net_inputs``, ``human_net_inputs``).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from humanscene.data.crops import box_masks, image_tensor, occlusion_masks
+from humanscene.data.detections import Detections
+from humanscene.errors import InputError
+from humanscene.models.human_net import (
+    CAMERA_FROM_BODY,
+    HumanNet,
+    camera_frame_body,
+    human_net_inputs,
+    pose_in_world,
+)
+from humanscene.models.object_boxes import category_ids, decode_boxes
+from humanscene.models.object_net import ObjectNet, object_net_inputs
+from humanscene.scene import Camera, Human, Scene, SceneObject
+
+DEFAULT_CAMERA_HEIGHT = 1.5  # metres, when neither camera nor person tells
+
+
+def default_intrinsics(width: int, height: int) -> Tensor:
+    """K with ``f = sqrt(W^2 + H^2)`` and the principal point at the centre."""
+    f = float(np.hypot(width, height))
+    return torch.tensor([[f, 0, width / 2], [0, f, height / 2], [0, 0, 1]])
+
+
+def camera_pose_from_body(vertices_cam: Tensor, up_cam: Tensor) -> Tensor:
+    """world_from_camera (4, 4) with z along ``up_cam`` (camera frame), the
+    camera's heading along world +y, and the floor (z = 0) under the lowest
+    body vertex."""
+    z = torch.nn.functional.normalize(up_cam, dim=0)
+    forward = torch.tensor([0.0, 0.0, 1.0]) - z * z[2]
+    if forward.norm() < 1e-3:  # looking straight down: any heading
+        forward = torch.tensor([0.0, -1.0, 0.0]) - z * -z[1]
+    y = torch.nn.functional.normalize(forward, dim=0)
+    x = torch.linalg.cross(y, z)
+    camera_from_world = torch.stack([x, y, z], dim=1)  # columns: world axes
+    out = torch.eye(4)
+    out[:3, :3] = camera_from_world.T
+    out[2, 3] = -float((vertices_cam @ z).min())
+    return out
+
+
+class Reconstructor:
+    """ObjectNet + HumanNet + body model, ready for frames.
+
+    Args:
+        object_net, human_net: trained networks (``load_object_net``,
+            ``load_human_net``).
+        body: the body model HumanNet was trained with.
+        precision: ``"bf16"`` (autocast) or ``"32"``.
+    """
+
+    def __init__(
+        self, object_net: ObjectNet, human_net: HumanNet, body, precision="bf16"
+    ) -> None:
+        if precision not in ("bf16", "32"):
+            raise InputError(f"precision must be 'bf16' or '32'; got {precision!r}")
+        channels_last = torch.channels_last
+        self.object_net = object_net.eval().to(memory_format=channels_last)
+        self.human_net = human_net.eval().to(memory_format=channels_last)
+        self.body = body
+        self.precision = precision
+
+    @classmethod
+    def from_checkpoint(
+        cls, object_ckpt: str | Path, human_ckpt: str | Path, precision="bf16"
+    ) -> Reconstructor:
+        """A Reconstructor from ``objectnet.pt`` and ``humannet.pt`` files."""
+        from humanscene.train.human import body_model_for, load_human_net
+        from humanscene.train.object import load_object_net
+
+        human = load_human_net(human_ckpt)
+        return cls(load_object_net(object_ckpt), human, body_model_for(human.config),
+                   precision)  # fmt: skip
+
+    def _autocast(self):
+        return torch.autocast("cpu", torch.bfloat16, enabled=self.precision == "bf16")
+
+    @torch.no_grad()
+    def __call__(
+        self,
+        image: np.ndarray | Tensor,
+        detections: Detections,
+        camera: Camera | None = None,
+    ) -> Scene:
+        """Reconstruct one frame.
+
+        Args:
+            image: (H, W, 3) uint8 RGB.
+            detections: its objects and people (at most one person is used).
+            camera: intrinsics and pose; estimated when None (see module doc).
+        """
+        stages: dict[str, float] = {}
+        start = time.perf_counter()
+        image = torch.as_tensor(np.asarray(image))
+        if image.dim() != 3 or image.shape[2] != 3 or image.dtype != torch.uint8:
+            raise InputError(
+                f"image must be (H, W, 3) uint8 RGB; got {tuple(image.shape)} "
+                f"{image.dtype}"
+            )
+        height, width = image.shape[:2]
+        images = image_tensor(image)[None]
+        meta: dict = {"generator": "humanscene.Reconstructor"}
+        if camera is None:
+            K = default_intrinsics(width, height)
+            meta["focal"] = "from the image size: f = sqrt(W^2 + H^2)"
+        else:
+            if (camera.width, camera.height) != (width, height):
+                raise InputError(
+                    f"camera is {camera.width}x{camera.height}, the image "
+                    f"{width}x{height}"
+                )
+            K = camera.K.float()
+        objects = detections.objects
+        boxes2d = (
+            torch.stack([o.box2d for o in objects]) if objects else torch.zeros(0, 4)
+        )
+        frames = torch.zeros(len(objects), dtype=torch.long)
+        person = detections.people[0] if detections.people else None
+
+        humans, world_from_camera = [], None
+        if camera is not None:
+            world_from_camera = camera.world_from_camera.float()
+        if person is not None:
+            t0 = time.perf_counter()
+            with self._autocast():
+                inputs = human_net_inputs(
+                    self.human_net.config, images, person.box2d[None], K[None],
+                    boxes2d, frames,
+                )  # fmt: skip
+                pred = self.human_net(**inputs)
+            vertices_cam, _ = camera_frame_body(self.body, pred)
+            stages["human"] = time.perf_counter() - t0
+            if world_from_camera is None:
+                up = CAMERA_FROM_BODY @ pred.pose[0, 0] @ torch.tensor([0.0, 0, 1])
+                world_from_camera = camera_pose_from_body(vertices_cam[0], up)
+                meta["camera_pose"] = (
+                    "estimated: gravity from the person's up direction, the floor "
+                    "under their lowest vertex"
+                )
+            pose, transl = pose_in_world(
+                pred.pose, pred.transl, world_from_camera[None]
+            )
+            humans.append(
+                Human(self.body.name, pose[0], pred.shape[0], transl[0], person.box2d)
+            )
+        if world_from_camera is None:
+            world_from_camera = torch.eye(4)
+            world_from_camera[:3, :3] = torch.tensor(
+                [[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]
+            )  # level camera looking along +y
+            world_from_camera[2, 3] = DEFAULT_CAMERA_HEIGHT
+            meta["camera_pose"] = (
+                f"assumed: level, {DEFAULT_CAMERA_HEIGHT} m above the floor"
+            )
+
+        scene_objects = []
+        if objects:
+            t0 = time.perf_counter()
+            scene_objects = self._objects(
+                images, objects, boxes2d, frames, person, K, world_from_camera
+            )
+            stages["objects"] = time.perf_counter() - t0
+        stages["total"] = time.perf_counter() - start
+        meta["seconds"] = {k: round(v, 4) for k, v in stages.items()}
+        return Scene(
+            Camera(K, width, height, world_from_camera),
+            scene_objects,
+            humans,
+            meta=meta,
+        )
+
+    def _objects(self, images, objects, boxes2d, frames, person, K, world_from_camera):
+        from humanscene.synth.furniture import template_furniture
+
+        height, width = images.shape[-2:]
+        masks = torch.stack(
+            [
+                o.mask
+                if o.mask is not None
+                else box_masks(o.box2d[None], height, width)[0]
+                for o in objects
+            ]
+        )
+        if person is not None:
+            person_mask = (
+                person.mask
+                if person.mask is not None
+                else box_masks(person.box2d[None], height, width)[0]
+            )
+            masks = occlusion_masks(masks, person_mask)
+        categories = category_ids([o.category for o in objects])
+        count = len(objects)
+        with self._autocast():
+            crops, occlusion = object_net_inputs(
+                self.object_net.config, images, boxes2d, frames, masks
+            )
+            pred = self.object_net(
+                crops, occlusion, boxes2d, categories, frames, K.expand(count, 3, 3)
+            )
+        boxes = decode_boxes(
+            pred.float(), boxes2d, categories, K.expand(count, 3, 3),
+            world_from_camera.expand(count, 4, 4),
+        )  # fmt: skip
+        out = []
+        for k, obj in enumerate(objects):
+            box = boxes[k]
+            piece = template_furniture(obj.category, box.size.double().numpy())
+            params = {**piece.params(), "template": True}
+            out.append(SceneObject(obj.category, box, obj.box2d, params=params))
+        return out

@@ -1,0 +1,141 @@
+import numpy as np
+import pytest
+import torch
+
+from humanscene.config import HumanNetConfig, ObjectNetConfig
+from humanscene.data.detections import Detections
+from humanscene.data.synth import SynthDataset
+from humanscene.errors import InputError
+from humanscene.infer import Reconstructor, camera_pose_from_body, default_intrinsics
+from humanscene.models.human_net import HumanNet
+from humanscene.models.object_net import ObjectNet
+
+
+@pytest.fixture(scope="module")
+def reconstructor(anny_body):
+    torch.manual_seed(0)
+    objects = ObjectNet(ObjectNetConfig(backbone="resnet18", crop_size=64, mask=True))
+    human = HumanNet(
+        HumanNetConfig(backbone="resnet18", crop_size=64, object_backbone="resnet18",
+                       object_crop_size=32, hidden=64)
+    )  # fmt: skip
+    return Reconstructor(objects, human, anny_body)
+
+
+@pytest.fixture(scope="module")
+def frame(synth_root):
+    sample = SynthDataset(synth_root, "all")[0]
+    return sample.image.numpy(), sample.scene
+
+
+def test_default_intrinsics():
+    K = default_intrinsics(300, 400)
+    assert K[0, 0] == K[1, 1] == 500 and K[0, 2] == 150 and K[1, 2] == 200
+
+
+def test_camera_pose_from_a_standing_body(frame, anny_body):
+    """The true body seen by the true camera: the estimate puts world z along the
+    body's up and the floor under its lowest vertex, as the true camera does."""
+    _, scene = frame
+    human = scene.humans[0]
+    world = anny_body(human.pose[None], human.shape[None], human.transl[None])
+    camera_from_world = scene.camera.camera_from_world
+    vertices_cam = scene.camera.to_camera(world.vertices[0])
+    up_cam = camera_from_world[:3, :3] @ torch.tensor([0.0, 0, 1])
+    estimate = camera_pose_from_body(vertices_cam, up_cam)
+    assert torch.allclose(
+        estimate[:3, :3] @ up_cam, torch.tensor([0.0, 0, 1]), atol=1e-5
+    )
+    lowest = world.vertices[0, :, 2].min()
+    true_height = scene.camera.world_from_camera[2, 3]
+    assert torch.allclose(estimate[2, 3], true_height - lowest, atol=1e-4)
+    assert torch.allclose(
+        estimate[:3, :3] @ estimate[:3, :3].T, torch.eye(3), atol=1e-5
+    )
+
+
+@pytest.mark.parametrize("with_camera", [True, False])
+def test_reconstruct_a_frame_and_export_it(reconstructor, frame, tmp_path, with_camera):
+    import trimesh
+
+    from humanscene.export import export_scene
+
+    image, truth = frame
+    detections = Detections.from_scene(truth)
+    camera = truth.camera if with_camera else None
+    scene = reconstructor(image, detections, camera)
+    assert len(scene.objects) == len(truth.objects) and len(scene.humans) == 1
+    assert all(torch.isfinite(o.box.center).all() for o in scene.objects)
+    assert scene.objects[0].params["template"] and scene.objects[0].params["parts"]
+    if with_camera:
+        assert torch.equal(
+            scene.camera.world_from_camera, truth.camera.world_from_camera
+        )
+    else:
+        assert "estimated" in scene.meta["camera_pose"]
+        assert scene.camera.K[0, 0] == pytest.approx(np.hypot(*image.shape[:2]))
+    assert scene.meta["seconds"]["total"] > 0
+    written = export_scene(scene, image, tmp_path, reconstructor.body)
+    names = {p.name for p in written}
+    assert names == {"scene.json", "scene.glb", "views.png", "overlay.png"}
+    glb = trimesh.load(tmp_path / "scene.glb")
+    assert len(glb.geometry) == len(scene.objects) + 2  # objects, body, floor
+
+
+def test_bad_image_is_named(reconstructor, frame):
+    image, truth = frame
+    with pytest.raises(InputError, match="uint8 RGB"):
+        reconstructor(image[..., 0], Detections.from_scene(truth))
+
+
+def test_reconstruct_command_and_its_errors(reconstructor, frame, tmp_path, capsys):
+    import json
+
+    from PIL import Image
+
+    from humanscene.cli import main
+    from humanscene.train.shared import save_weights
+
+    image, truth = frame
+    Image.fromarray(image).save(tmp_path / "photo.png")
+    save_weights(reconstructor.object_net, reconstructor.object_net.config,
+                 tmp_path / "objectnet.pt")  # fmt: skip
+    save_weights(reconstructor.human_net, reconstructor.human_net.config,
+                 tmp_path / "humannet.pt")  # fmt: skip
+    detections = {
+        "objects": [
+            {"category": o.category, "box": o.box2d.tolist()} for o in truth.objects
+        ],
+        "people": [{"box": truth.humans[0].box2d.tolist()}],
+    }
+    (tmp_path / "det.json").write_text(json.dumps(detections))
+    (tmp_path / "camera.json").write_text(json.dumps(truth.camera.to_dict()))
+    args = [
+        "reconstruct", str(tmp_path / "photo.png"),
+        "--detections", str(tmp_path / "det.json"),
+        "--object-ckpt", str(tmp_path / "objectnet.pt"),
+        "--human-ckpt", str(tmp_path / "humannet.pt"),
+    ]  # fmt: skip
+    out = tmp_path / "out"
+    assert (
+        main([*args, "--camera", str(tmp_path / "camera.json"), "--out", str(out)]) == 0
+    )
+    assert (out / "scene.glb").exists() and (out / "overlay.png").exists()
+    capsys.readouterr()
+
+    (tmp_path / "bad.json").write_text("{oops")
+    detections["people"][0]["box"] = [1000, 1000, 1100, 1100]
+    (tmp_path / "outside.json").write_text(json.dumps(detections))
+    cases = [
+        ([args[0], str(tmp_path / "none.png"), *args[2:]], "no such image file"),
+        ([*args[:3], str(tmp_path / "bad.json"), *args[4:]], "not valid JSON"),
+        ([*args[:3], str(tmp_path / "outside.json"), *args[4:]], "outside the"),
+        ([*args[:-1], str(tmp_path / "objectnet.pt")], "not a HumanNet checkpoint"),
+        ([*args, "--camera", str(tmp_path / "det.json")], "camera"),
+    ]
+    for i, (case, message) in enumerate(cases):
+        failed = tmp_path / f"failed_{i}"
+        assert main([*case, "--out", str(failed)]) == 2
+        err = capsys.readouterr().err
+        assert message in err and "Traceback" not in err, (message, err)
+        assert not failed.exists()
