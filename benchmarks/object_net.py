@@ -49,7 +49,9 @@ def main() -> None:
                     crops = crop_images(image, boxes, frames, config.crop_size)
                     crops = crops.contiguous(memory_format=torch.channels_last)
                     occlusion = crop_masks(masks, boxes, config.crop_size)
-                    out = net(crops, occlusion, boxes, categories, frames, camera_k)
+                    out = net(
+                        crops, occlusion, boxes, categories, frames, camera_k, pose
+                    )
                     decode_boxes(out, boxes, categories, camera_k, pose)
 
             frame()

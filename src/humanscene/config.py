@@ -63,6 +63,10 @@ class ObjectNetConfig:
     """Give the heads the 2D box's place and size in the full image, divided by the
     focal length (CLIFF's box information; an extension: SPEC's ODN sees crops
     only, which carry no absolute scale). False is the paper's network."""
+    floor_info: bool = True
+    """Also give them where the viewing ray through the box's bottom edge meets the
+    floor (z = 0), from the camera pose (an extension: furniture stands on the
+    floor). Only used with ``box_info``."""
     head_hidden: int = 128
     """Hidden width of each head."""
     dropout: float = 0.5

@@ -210,17 +210,16 @@ class Reconstructor:
             masks = occlusion_masks(masks, person_mask)
         categories = category_ids([o.category for o in objects])
         count = len(objects)
+        intrinsics = K.expand(count, 3, 3)
+        poses = world_from_camera.expand(count, 4, 4)
         with self._autocast():
             crops, occlusion = object_net_inputs(
                 self.object_net.config, images, boxes2d, frames, masks
             )
             pred = self.object_net(
-                crops, occlusion, boxes2d, categories, frames, K.expand(count, 3, 3)
+                crops, occlusion, boxes2d, categories, frames, intrinsics, poses
             )
-        boxes = decode_boxes(
-            pred.float(), boxes2d, categories, K.expand(count, 3, 3),
-            world_from_camera.expand(count, 4, 4),
-        )  # fmt: skip
+        boxes = decode_boxes(pred.float(), boxes2d, categories, intrinsics, poses)
         out = []
         for k, obj in enumerate(objects):
             box = boxes[k]

@@ -7,7 +7,7 @@ import torchvision
 from humanscene.config import ObjectNetConfig
 from humanscene.errors import InputError
 from humanscene.models.backbones import ResNetTrunk
-from humanscene.models.object_net import ObjectNet, box_info
+from humanscene.models.object_net import ObjectNet, box_info, floor_info
 from humanscene.models.relation import RelationNet, box_relations, sinusoid_encoding
 
 
@@ -64,6 +64,7 @@ def test_object_net_outputs_and_switches(mask, rng):
         torch.tensor([0, 1, 2, 3]),
         torch.zeros(k, dtype=torch.long),
         intrinsics(k),
+        poses(k),
     )
     assert out.size_delta.shape == (k, 3) and out.yaw_logits.shape == (k, 6)
     assert out.distance_residual.shape == (k, 6) and out.offset.shape == (k, 2)
@@ -76,6 +77,7 @@ def test_object_net_outputs_and_switches(mask, rng):
                 torch.tensor([0, 1, 2, 3]),
                 torch.zeros(k, dtype=torch.long),
                 intrinsics(k),
+                poses(k),
             )
     assert (
         ObjectNet(
@@ -87,6 +89,24 @@ def test_object_net_outputs_and_switches(mask, rng):
 
 def intrinsics(k: int) -> torch.Tensor:
     return torch.tensor([[200.0, 0, 160], [0, 200, 120], [0, 0, 1]]).expand(k, 3, 3)
+
+
+def poses(k: int) -> torch.Tensor:
+    """A level camera 1.5 m above the floor looking along world +y."""
+    pose = torch.eye(4)
+    pose[:3, :3] = torch.tensor([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])
+    pose[2, 3] = 1.5
+    return pose.expand(k, 4, 4)
+
+
+def test_floor_info_values():
+    # bottom edge 200 px below the principal point at f = 200: 45 degrees down
+    boxes = torch.tensor([[150.0, 100, 170, 320], [150.0, 20, 170, 100]])
+    info = floor_info(boxes, intrinsics(2), poses(2))
+    assert torch.allclose(info[0, 0], torch.tensor(1.5 * 2**0.5).log(), atol=1e-5)
+    assert info[0, 1] == 1 and info[0, 2] == 1.5
+    assert torch.allclose(info[0, 3], torch.tensor(-(0.5**0.5)), atol=1e-6)
+    assert info[1, 0] == 0 and info[1, 1] == 0  # looks up: never meets the floor
 
 
 def test_box_info_values():
@@ -105,8 +125,22 @@ def test_box_info_switch(use_info, rng):
     net = ObjectNet(config).eval()
     crops = torch.randn(1, 3, 64, 64, generator=rng)
     args = torch.tensor([0]), torch.zeros(1, dtype=torch.long)
-    near = net(crops, None, torch.tensor([[100.0, 60, 220, 200]]), *args, intrinsics(1))
-    far = net(crops, None, torch.tensor([[150.0, 100, 180, 135]]), *args, intrinsics(1))
+    near = net(
+        crops,
+        None,
+        torch.tensor([[100.0, 60, 220, 200]]),
+        *args,
+        intrinsics(1),
+        poses(1),
+    )
+    far = net(
+        crops,
+        None,
+        torch.tensor([[150.0, 100, 180, 135]]),
+        *args,
+        intrinsics(1),
+        poses(1),
+    )
     assert torch.allclose(near.distance_logits, far.distance_logits) != use_info
     if use_info:
         with pytest.raises(ValueError, match="pass K"):

@@ -227,7 +227,15 @@ class ObjectModule(L.LightningModule):
         """The weighted Total3D loss for crops of ``boxes2d``; also the
         predictions and the unweighted terms."""
         crops, masks = network_inputs(self.net, batch, boxes2d)
-        pred = self.net(crops, masks, boxes2d, batch.categories, batch.frames, batch.K)
+        pred = self.net(
+            crops,
+            masks,
+            boxes2d,
+            batch.categories,
+            batch.frames,
+            batch.K,
+            batch.world_from_camera,
+        )
         target = encode_boxes(
             batch.gt, boxes2d, batch.categories, batch.K, batch.world_from_camera
         )
@@ -301,6 +309,7 @@ def predict_boxes(net: ObjectNet, batch: ObjectBatch) -> Box3D:
         batch.categories,
         batch.frames,
         batch.K,
+        batch.world_from_camera,
     )
     return decode_boxes(
         pred, batch.boxes2d, batch.categories, batch.K, batch.world_from_camera
