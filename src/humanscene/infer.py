@@ -111,7 +111,7 @@ class Reconstructor:
         """
         stages: dict[str, float] = {}
         start = time.perf_counter()
-        image = torch.as_tensor(np.asarray(image))
+        image = torch.as_tensor(np.array(image))  # a writable copy
         if image.dim() != 3 or image.shape[2] != 3 or image.dtype != torch.uint8:
             raise InputError(
                 f"image must be (H, W, 3) uint8 RGB; got {tuple(image.shape)} "
