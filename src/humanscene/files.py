@@ -33,3 +33,19 @@ def umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def read_torch_file(path: str | os.PathLike, what: str = "checkpoint"):
+    """A torch file loaded on the CPU with ``weights_only`` (no code runs); a
+    missing or foreign file is one InputError naming it as a ``what``."""
+    import torch
+
+    from humanscene.errors import InputError
+
+    path = Path(path)
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such {what}") from None
+    except Exception as error:  # torch.load fails in many ways on foreign files
+        raise InputError(f"{path}: not a readable {what} ({error})") from None

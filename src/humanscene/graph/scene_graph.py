@@ -163,6 +163,25 @@ def segment_boxes(
     return Box3D.stack(boxes, dim=vertices.dim() - 2)
 
 
+def person_segment_boxes(
+    scenes, body, method: str = "plane", batch_size: int = 64
+) -> list[Box3D]:
+    """The 7 contact-segment boxes (7,) of each scene's first person, from its
+    true body (posed in batches, no gradients)."""
+    out = []
+    for start in range(0, len(scenes), batch_size):
+        humans = [s.humans[0] for s in scenes[start : start + batch_size]]
+        with torch.no_grad():
+            vertices = body(
+                torch.stack([h.pose for h in humans]),
+                torch.stack([h.shape for h in humans]),
+                torch.stack([h.transl for h in humans]),
+            ).vertices.float()
+            boxes = segment_boxes(vertices, body.segments, method)
+        out += [boxes[k] for k in range(len(humans))]
+    return out
+
+
 def scene_boxes(
     object_boxes: Box3D,
     body_vertices: Tensor,

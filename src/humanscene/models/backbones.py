@@ -9,6 +9,7 @@ import torch
 from torch import nn
 
 from humanscene.errors import InputError
+from humanscene.files import read_torch_file
 
 RESNETS = ("resnet18", "resnet34", "resnet50")
 
@@ -43,12 +44,7 @@ def load_backbone_weights(net: nn.Module, path: str | Path) -> None:
     """Load a torchvision state dict (e.g. ImageNet weights the user has) into
     ``net``; the classifier may be missing or differ."""
     path = Path(path)
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such backbone weights file") from None
-    except Exception as error:  # torch.load fails in many ways on foreign files
-        raise InputError(f"{path}: not a readable weights file ({error})") from None
+    state = read_torch_file(path, "weights file")
     if isinstance(state, dict) and "state_dict" in state:
         state = state["state_dict"]
     state = {k: v for k, v in state.items() if not k.startswith("fc.")}

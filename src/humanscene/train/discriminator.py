@@ -26,14 +26,14 @@ from torch_geometric.data import Batch, Data
 from humanscene.config import DiscriminatorTrainConfig, from_dict, save_config, to_dict
 from humanscene.constants import CONTACT_SEGMENTS, NODE_TYPES
 from humanscene.errors import InputError
-from humanscene.files import write_atomic
+from humanscene.files import read_torch_file, write_atomic
 from humanscene.geometry.boxes import Box3D
 from humanscene.graph.scene_graph import (
     NODE_DIM,
     build_scene_graph,
     degree_histogram,
     node_type_ids,
-    segment_boxes,
+    person_segment_boxes,
 )
 from humanscene.losses.adversarial import discriminator_loss
 from humanscene.models.discriminator import GraphDiscriminator
@@ -61,22 +61,11 @@ def frame_boxes(
 ) -> list[SceneBoxes]:
     """Scenes (one human each) as their P boxes."""
     out = []
-    for start in range(0, len(scenes), batch_size):
-        chunk = scenes[start : start + batch_size]
-        humans = [s.humans[0] for s in chunk]
-        with torch.no_grad():
-            vertices = body(
-                torch.stack([h.pose for h in humans]),
-                torch.stack([h.shape for h in humans]),
-                torch.stack([h.transl for h in humans]),
-            ).vertices.float()
-            segments = segment_boxes(vertices, body.segments, method)
-        for k, scene in enumerate(chunk):
-            boxes = Box3D.cat([scene.object_boxes(), segments[k]])
-            names = [o.category for o in scene.objects] + list(CONTACT_SEGMENTS)
-            out.append(
-                SceneBoxes(boxes.detach(), node_type_ids(names), len(scene.objects))
-            )
+    segments = person_segment_boxes(scenes, body, method, batch_size)
+    for scene, person in zip(scenes, segments, strict=True):
+        boxes = Box3D.cat([scene.object_boxes(), person])
+        names = [o.category for o in scene.objects] + list(CONTACT_SEGMENTS)
+        out.append(SceneBoxes(boxes.detach(), node_type_ids(names), len(scene.objects)))
     return out
 
 
@@ -315,12 +304,7 @@ def load_discriminator(
 ) -> tuple[GraphDiscriminator, DiscriminatorTrainConfig]:
     """A discriminator saved by ``humanscene train discriminator`` (no code runs)."""
     path = Path(path)
-    try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such checkpoint") from None
-    except Exception as error:  # torch.load fails in many ways on a foreign file
-        raise InputError(f"{path}: not a readable checkpoint ({error})") from None
+    data = read_torch_file(path)
     try:
         config = from_dict(DiscriminatorTrainConfig, json.loads(data["config"]))
         model = GraphDiscriminator(

@@ -25,7 +25,6 @@ import torch
 from torch import Tensor
 
 from humanscene.config import HumanNetConfig, HumanTrainConfig, save_config
-from humanscene.data.crops import jitter_boxes
 from humanscene.files import write_atomic
 from humanscene.geometry.transforms import camera_to_world, project
 from humanscene.graph.scene_graph import degree_histogram, segment_boxes
@@ -37,7 +36,6 @@ from humanscene.metrics.physical import (
     objects_collision_scene,
 )
 from humanscene.metrics.pose import mpjpe, pa_mpjpe, pa_v2v, v2v
-from humanscene.models.discriminator import GraphDiscriminator
 from humanscene.models.human_net import (
     HumanNet,
     HumanParams,
@@ -45,19 +43,16 @@ from humanscene.models.human_net import (
     human_net_inputs,
     pose_in_camera,
 )
-from humanscene.train.discriminator import node_dim
 from humanscene.train.object import ObjectBatch, ObjectFrames
 from humanscene.train.object import collate as collate_objects
 from humanscene.train.shared import (
-    discriminator_step,
+    AdversarialModule,
     frame_graphs,
-    generator_term,
+    frame_loader,
     last_checkpoint,
     load_weights,
     make_trainer,
-    network_schedule,
     save_weights,
-    step_schedule,
 )
 
 MODEL_FILE = "humannet.pt"
@@ -173,40 +168,14 @@ def world_points(points_cam: Tensor, world_from_camera: Tensor) -> Tensor:
     return camera_to_world(points_cam, world_from_camera)
 
 
-class HumanModule(L.LightningModule):
+class HumanModule(AdversarialModule):
     """HumanNet, and with ``gan`` the graph discriminator, trained together."""
 
     def __init__(
         self, config: HumanTrainConfig, body, deg: Tensor | None = None
     ) -> None:
-        super().__init__()
-        self.config = config
-        self.automatic_optimization = False
+        super().__init__(config, build_human_net(config.model, body), deg)
         self.body = body
-        self.net = build_human_net(config.model, body).to(
-            memory_format=torch.channels_last
-        )
-        self.discriminator = None
-        if config.gan:
-            self.discriminator = GraphDiscriminator(
-                deg, node_dim(config.graph), config=config.discriminator
-            )
-        self.generator = torch.Generator().manual_seed(config.seed)
-
-    def transfer_batch_to_device(self, batch: HumanBatch, device, dataloader_idx: int):
-        return batch.to(device)
-
-    def configure_optimizers(self):
-        optimizers = [torch.optim.Adam(self.net.parameters(), lr=self.config.lr)]
-        if self.discriminator is not None:
-            optimizers.append(
-                torch.optim.Adam(
-                    self.discriminator.parameters(), lr=self.config.disc_lr
-                )
-            )
-        total = self.trainer.estimated_stepping_batches
-        schedule = network_schedule(optimizers[0], self.config.schedule, total)
-        return optimizers if schedule is None else (optimizers, [schedule])
 
     def weighted_loss(self, terms: HumanLossTerms) -> Tensor:
         c = self.config
@@ -256,36 +225,11 @@ class HumanModule(L.LightningModule):
         return real, fake
 
     def training_step(self, batch: HumanBatch, _):
-        c = self.config
-        optimizers = self.optimizers()
-        opt_net = optimizers[0] if isinstance(optimizers, list) else optimizers
-        height, width = batch.objects.images.shape[-2:]
-        boxes = jitter_boxes(
-            batch.person_boxes.cpu(),
-            width,
-            height,
-            c.augment_scale,
-            c.augment_shift,
-            self.generator,
-        ).to(batch.person_boxes)
+        boxes = self.jittered(batch.person_boxes, batch.objects.images)
         loss, vertices, terms = self.human_loss(batch, boxes)
-        logs = {f"train/{k}": v for k, v in vars(terms).items()}
-        if self.discriminator is not None:
-            real, fake = self.adversarial_graphs(vertices, batch)
-            gen = generator_term(self.discriminator, real, fake)
-            loss = loss + c.loss_scale * c.lambda_gen * gen
-            logs["train/generator"] = gen
-        opt_net.zero_grad()
-        self.manual_backward(loss)
-        opt_net.step()
-        step_schedule(self)
-        if self.discriminator is not None:
-            logs["train/discriminator"] = discriminator_step(
-                self, optimizers[1], real, fake, c.lambda_disc
-            )
-        logs["train/loss"] = loss.detach()
-        self.log_dict(logs, batch_size=len(boxes))
-        self.log("loss", loss.detach(), prog_bar=True, batch_size=len(boxes))
+        self.optimise(
+            loss, terms, lambda: self.adversarial_graphs(vertices, batch), len(boxes)
+        )
 
     def validation_step(self, batch: HumanBatch, _):
         vertices, joints = predict_people(self.net, self.body, batch)
@@ -303,10 +247,7 @@ def predict_people(net: HumanNet, body, batch: HumanBatch):
 
 
 def _loader(frames: HumanFrames, batch: int, shuffle: bool, seed: int):
-    return torch.utils.data.DataLoader(
-        frames, batch_size=batch, shuffle=shuffle, collate_fn=collate,
-        generator=torch.Generator().manual_seed(seed),
-    )  # fmt: skip
+    return frame_loader(frames, collate, batch, shuffle, seed)
 
 
 def run_train_human(

@@ -32,29 +32,24 @@ from humanscene.config import (
 from humanscene.constants import OBJECT_CATEGORIES
 from humanscene.data.crops import (
     image_tensor,
-    jitter_boxes,
     occlusion_masks,
 )
 from humanscene.data.synth import SynthDataset, read_masks
 from humanscene.files import write_atomic
 from humanscene.geometry.boxes import Box3D
-from humanscene.graph.scene_graph import degree_histogram, segment_boxes
+from humanscene.graph.scene_graph import degree_histogram, person_segment_boxes
 from humanscene.losses.object import object_loss_terms
 from humanscene.metrics.boxes import box_errors, image_boxes, iou_2d, summarize_boxes
-from humanscene.models.discriminator import GraphDiscriminator
 from humanscene.models.object_boxes import category_ids, decode_boxes, encode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
-from humanscene.train.discriminator import node_dim
 from humanscene.train.shared import (
-    discriminator_step,
+    AdversarialModule,
     frame_graphs,
-    generator_term,
+    frame_loader,
     last_checkpoint,
     load_weights,
     make_trainer,
-    network_schedule,
     save_weights,
-    step_schedule,
 )
 
 MODEL_FILE = "objectnet.pt"
@@ -109,7 +104,7 @@ class ObjectFrames(torch.utils.data.Dataset):
         scenes = [self.data.scene(i) for i in range(len(self.data))]
         keep = [i for i, s in enumerate(scenes) if s.objects and len(s.humans) == 1]
         self.indices, self.scenes = keep, [scenes[i] for i in keep]
-        self.human = _human_boxes(self.scenes, body, segment_method)
+        self.human = person_segment_boxes(self.scenes, body, segment_method)
 
     def __len__(self) -> int:
         return len(self.indices)
@@ -137,21 +132,6 @@ class ObjectFrames(torch.utils.data.Dataset):
             "gt": Box3D.stack([o.box for o in scene.objects]),
             "human": self.human[i],
         }
-
-
-def _human_boxes(scenes, body, method: str) -> list[Box3D]:
-    out = []
-    for start in range(0, len(scenes), 64):
-        humans = [s.humans[0] for s in scenes[start : start + 64]]
-        with torch.no_grad():
-            vertices = body(
-                torch.stack([h.pose for h in humans]),
-                torch.stack([h.shape for h in humans]),
-                torch.stack([h.transl for h in humans]),
-            ).vertices.float()
-        boxes = segment_boxes(vertices, body.segments, method)
-        out += [boxes[k] for k in range(len(humans))]
-    return out
 
 
 def collate(frames: list[dict]) -> ObjectBatch:
@@ -183,35 +163,11 @@ def network_inputs(net: ObjectNet, batch: ObjectBatch, boxes2d: Tensor):
     )
 
 
-class ObjectModule(L.LightningModule):
+class ObjectModule(AdversarialModule):
     """ObjectNet, and with ``gan`` the graph discriminator, trained together."""
 
     def __init__(self, config: ObjectTrainConfig, deg: Tensor | None = None) -> None:
-        super().__init__()
-        self.config = config
-        self.automatic_optimization = False
-        self.net = ObjectNet(config.model).to(memory_format=torch.channels_last)
-        self.discriminator = None
-        if config.gan:
-            self.discriminator = GraphDiscriminator(
-                deg, node_dim(config.graph), config=config.discriminator
-            )
-        self.generator = torch.Generator().manual_seed(config.seed)
-
-    def transfer_batch_to_device(self, batch: ObjectBatch, device, dataloader_idx: int):
-        return batch.to(device)
-
-    def configure_optimizers(self):
-        optimizers = [torch.optim.Adam(self.net.parameters(), lr=self.config.lr)]
-        if self.discriminator is not None:
-            optimizers.append(
-                torch.optim.Adam(
-                    self.discriminator.parameters(), lr=self.config.disc_lr
-                )
-            )
-        total = self.trainer.estimated_stepping_batches
-        schedule = network_schedule(optimizers[0], self.config.schedule, total)
-        return optimizers if schedule is None else (optimizers, [schedule])
+        super().__init__(config, ObjectNet(config.model), deg)
 
     def weighted_loss(self, terms) -> Tensor:
         c = self.config
@@ -247,50 +203,20 @@ class ObjectModule(L.LightningModule):
         fake_boxes = decode_boxes(
             pred, boxes2d, batch.categories, batch.K, batch.world_from_camera
         )
-        graph = self.config.graph
-        real = frame_graphs(
-            batch.gt, batch.frames, batch.categories, batch.human, graph
-        )
-        fake = frame_graphs(
-            fake_boxes.to(torch.float32),
-            batch.frames,
-            batch.categories,
-            batch.human,
-            graph,
-        )
+        args = (batch.frames, batch.categories, batch.human, self.config.graph)
+        real = frame_graphs(batch.gt, *args)
+        fake = frame_graphs(fake_boxes.to(torch.float32), *args)
         return real, fake
 
     def training_step(self, batch: ObjectBatch, _):
-        c = self.config
-        optimizers = self.optimizers()
-        opt_net = optimizers[0] if isinstance(optimizers, list) else optimizers
-        height, width = batch.images.shape[-2:]
-        boxes2d = jitter_boxes(
-            batch.boxes2d.cpu(),
-            width,
-            height,
-            c.augment_scale,
-            c.augment_shift,
-            self.generator,
-        ).to(batch.boxes2d)
+        boxes2d = self.jittered(batch.boxes2d, batch.images)
         loss, pred, terms = self.object_loss(batch, boxes2d)
-        logs = {f"train/{k}": v for k, v in vars(terms).items()}
-        if self.discriminator is not None:
-            real, fake = self.adversarial_graphs(pred, batch, boxes2d)
-            gen = generator_term(self.discriminator, real, fake)
-            loss = loss + c.loss_scale * c.lambda_gen * gen
-            logs["train/generator"] = gen
-        opt_net.zero_grad()
-        self.manual_backward(loss)
-        opt_net.step()
-        step_schedule(self)
-        if self.discriminator is not None:
-            logs["train/discriminator"] = discriminator_step(
-                self, optimizers[1], real, fake, c.lambda_disc
-            )
-        logs["train/loss"] = loss.detach()
-        self.log_dict(logs, batch_size=len(batch.boxes2d))
-        self.log("loss", loss.detach(), prog_bar=True, batch_size=len(batch.boxes2d))
+        self.optimise(
+            loss,
+            terms,
+            lambda: self.adversarial_graphs(pred, batch, boxes2d),
+            len(boxes2d),
+        )
 
     def validation_step(self, batch: ObjectBatch, _):
         boxes = predict_boxes(self.net, batch)
@@ -317,10 +243,7 @@ def predict_boxes(net: ObjectNet, batch: ObjectBatch) -> Box3D:
 
 
 def _loader(frames: ObjectFrames, batch: int, shuffle: bool, seed: int):
-    return torch.utils.data.DataLoader(
-        frames, batch_size=batch, shuffle=shuffle, collate_fn=collate,
-        generator=torch.Generator().manual_seed(seed),
-    )  # fmt: skip
+    return frame_loader(frames, collate, batch, shuffle, seed)
 
 
 def run_train_object(

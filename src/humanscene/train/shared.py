@@ -1,7 +1,7 @@
-"""What the ObjectNet and HumanNet trainers share: the per-frame scene graphs
-and the adversarial steps of the graph discriminator, the time budget, the
-Lightning trainer with its logs and checkpoints, and weights files that carry
-their config."""
+"""What the ObjectNet and HumanNet trainers share: the per-frame scene graphs,
+the Lightning module that trains a network with the graph discriminator, the
+learning-rate schedule and time budget, the loaders and the trainer with its
+logs and checkpoints, and weights files that carry their config."""
 
 from __future__ import annotations
 
@@ -18,11 +18,14 @@ from torch_geometric.data import Batch
 
 from humanscene.config import from_dict, to_dict
 from humanscene.constants import CONTACT_SEGMENTS, OBJECT_CATEGORIES
+from humanscene.data.crops import jitter_boxes
 from humanscene.errors import InputError
-from humanscene.files import write_atomic
+from humanscene.files import read_torch_file, write_atomic
 from humanscene.geometry.boxes import Box3D
 from humanscene.graph.scene_graph import build_scene_graph, node_type_ids
 from humanscene.losses.adversarial import discriminator_loss, generator_loss
+from humanscene.models.discriminator import GraphDiscriminator
+from humanscene.train.discriminator import node_dim
 
 
 def frame_graphs(
@@ -92,6 +95,81 @@ def step_schedule(module: L.LightningModule) -> None:
         (schedulers[0] if isinstance(schedulers, list) else schedulers).step()
 
 
+class AdversarialModule(L.LightningModule):
+    """A network trained on its weighted loss and, with ``config.gan``, against
+    the graph discriminator, alternately (manual optimisation). Subclasses
+    compute the loss and say how to build the real and fake graphs."""
+
+    def __init__(self, config, net: torch.nn.Module, deg: Tensor | None) -> None:
+        super().__init__()
+        self.config = config
+        self.automatic_optimization = False
+        self.net = net.to(memory_format=torch.channels_last)
+        self.discriminator = None
+        if config.gan:
+            self.discriminator = GraphDiscriminator(
+                deg, node_dim(config.graph), config=config.discriminator
+            )
+        self.generator = torch.Generator().manual_seed(config.seed)
+
+    def transfer_batch_to_device(self, batch, device, dataloader_idx: int):
+        return batch.to(device)
+
+    def configure_optimizers(self):
+        optimizers = [torch.optim.Adam(self.net.parameters(), lr=self.config.lr)]
+        if self.discriminator is not None:
+            optimizers.append(
+                torch.optim.Adam(
+                    self.discriminator.parameters(), lr=self.config.disc_lr
+                )
+            )
+        total = self.trainer.estimated_stepping_batches
+        schedule = network_schedule(optimizers[0], self.config.schedule, total)
+        return optimizers if schedule is None else (optimizers, [schedule])
+
+    def jittered(self, boxes: Tensor, images: Tensor) -> Tensor:
+        """Training boxes: ``boxes`` rescaled and moved at random (augmentation)."""
+        height, width = images.shape[-2:]
+        c = self.config
+        return jitter_boxes(
+            boxes.cpu(), width, height, c.augment_scale, c.augment_shift,
+            self.generator,
+        ).to(boxes)  # fmt: skip
+
+    def optimise(self, loss: Tensor, terms, graphs, batch_size: int) -> None:
+        """One training step from the weighted loss and its unweighted terms:
+        with ``gan``, add the generator term on ``graphs()`` (real, fake), update
+        the network, then the discriminator; log it all."""
+        c = self.config
+        optimizers = self.optimizers()
+        opt_net = optimizers[0] if isinstance(optimizers, list) else optimizers
+        logs = {f"train/{k}": v for k, v in vars(terms).items()}
+        if self.discriminator is not None:
+            real, fake = graphs()
+            gen = generator_term(self.discriminator, real, fake)
+            loss = loss + c.loss_scale * c.lambda_gen * gen
+            logs["train/generator"] = gen
+        opt_net.zero_grad()
+        self.manual_backward(loss)
+        opt_net.step()
+        step_schedule(self)
+        if self.discriminator is not None:
+            logs["train/discriminator"] = discriminator_step(
+                self, optimizers[1], real, fake, c.lambda_disc
+            )
+        logs["train/loss"] = loss.detach()
+        self.log_dict(logs, batch_size=batch_size)
+        self.log("loss", loss.detach(), prog_bar=True, batch_size=batch_size)
+
+
+def frame_loader(frames, collate, batch: int, shuffle: bool, seed: int):
+    """A DataLoader over frames with a seeded order."""
+    return torch.utils.data.DataLoader(
+        frames, batch_size=batch, shuffle=shuffle, collate_fn=collate,
+        generator=torch.Generator().manual_seed(seed),
+    )  # fmt: skip
+
+
 class TimeBudget(L.Callback):
     """Stop training once ``minutes`` of training have passed (0: no limit)."""
 
@@ -152,12 +230,7 @@ def load_weights(path: str | Path, config_cls, build, what: str):
     """A network saved by :func:`save_weights`: ``build(config)`` makes it, then
     the weights are loaded (no code runs on load). Errors name the file."""
     path = Path(path)
-    try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such checkpoint") from None
-    except Exception as error:  # torch.load fails in many ways on foreign files
-        raise InputError(f"{path}: not a readable checkpoint ({error})") from None
+    data = read_torch_file(path)
     try:
         net = build(from_dict(config_cls, json.loads(data["config"])))
         net.load_state_dict(data["state_dict"])
