@@ -126,6 +126,8 @@ class ObjectTrainConfig:
     """Adam learning rate of the discriminator."""
     schedule: str = "constant"
     """Learning-rate schedule: "constant" (paper) or "cosine" (to 0 over the run)."""
+    warmup_steps: int = 0
+    """Linear learning-rate warm-up over this many steps first (0: none)."""
     epochs: int = 10
     """Passes over the training frames."""
     frames_per_batch: int = 8
@@ -190,6 +192,13 @@ class HumanTrainConfig:
     """Weight of the 2D joint term (crop coordinates)."""
     lambda_joints3d: float = 5.0
     """Weight of the root-relative 3D joint term."""
+    loss_frame: str = "camera"
+    """Frame of the vertex and 3D joint terms: "camera" (root-relative, the
+    paper) or "body" (root-relative in the root's own axes, so an error of the
+    root rotation does not enter them; the pose and 2D terms still judge it)."""
+    lambda_translation: float = 0.0
+    """Weight of the camera-frame root-translation term (L1, m): an extension,
+    0 in the paper, whose translation comes only from the 2D term."""
     lambda_gen: float = 0.1
     """Weight of the non-saturating generator term."""
     lambda_disc: float = 0.1
@@ -204,6 +213,8 @@ class HumanTrainConfig:
     """Adam learning rate of the discriminator."""
     schedule: str = "constant"
     """Learning-rate schedule: "constant" (paper) or "cosine" (to 0 over the run)."""
+    warmup_steps: int = 0
+    """Linear learning-rate warm-up over this many steps first (0: none)."""
     epochs: int = 10
     """Passes over the training frames."""
     batch_size: int = 32

@@ -43,9 +43,12 @@ def test_frames_carry_the_person(frames):
     assert item["occlusion"].shape[1:] == (0, 0)  # masks are not read
 
 
-def test_a_few_steps_on_one_batch_lower_the_loss(frames, anny_body):
+@pytest.mark.parametrize(
+    "extra", [[], ["loss_frame=body", "lambda_translation=1"]], ids=["paper", "ours"]
+)
+def test_a_few_steps_on_one_batch_lower_the_loss(frames, anny_body, extra):
     torch.manual_seed(0)
-    module = HumanModule(tiny("model.dropout=0"), anny_body)
+    module = HumanModule(tiny("model.dropout=0", *extra), anny_body)
     batch = collate([frames[i] for i in range(3)])
     optimizer = torch.optim.Adam(module.net.parameters(), lr=module.config.lr)
     module.net.train()
@@ -57,6 +60,30 @@ def test_a_few_steps_on_one_batch_lower_the_loss(frames, anny_body):
         optimizer.step()
         losses.append(loss.item())
     assert losses[-1] < 0.8 * losses[0], losses
+
+
+def test_body_frame_terms_ignore_the_root_rotation(anny_body, rng):
+    """The same body under two root rotations: camera-frame root-relative points
+    differ, body-frame ones do not."""
+    from humanscene.losses.human import body_frame, root_relative
+    from humanscene.models.human_net import (
+        CAMERA_FROM_BODY,
+        HumanParams,
+        camera_frame_body,
+    )
+
+    pose = torch.eye(3).repeat(2, 24, 1, 1)
+    pose[:, 5] = torch.tensor([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # a bent knee
+    pose[1, 0] = torch.linalg.qr(torch.randn(3, 3, generator=rng))[0]
+    pose[1, 0] *= torch.det(pose[1, 0])  # a proper rotation
+    params = HumanParams(pose, torch.full((2, 6), 0.5), torch.zeros(2, 3),
+                         torch.tensor([[0.0, 0, 3], [0.5, 0, 4]]))  # fmt: skip
+    vertices, joints = camera_frame_body(anny_body, params)
+    assert not torch.allclose(*root_relative(vertices, joints), atol=1e-2)
+    local = body_frame(vertices, joints, CAMERA_FROM_BODY @ pose[:, 0])
+    assert torch.allclose(local[0], local[1], atol=1e-4)
+    with pytest.raises(InputError, match="loss_frame"):
+        HumanModule(tiny("loss_frame=world"), anny_body)
 
 
 def test_adversarial_gradient_reaches_the_regressor(frames, anny_body):

@@ -1,5 +1,6 @@
 """HumanNet's loss terms (SPEC §7), unweighted; the trainer applies the paper's
-weights (vertices 1, pose 1, shape 0.1, 2D 5, 3D 5, total x 60)."""
+weights (vertices 1, pose 1, shape 0.1, 2D 5, 3D 5, total x 60), and an
+optional root-translation term (an extension; weight 0 in the paper)."""
 
 from __future__ import annotations
 
@@ -18,11 +19,18 @@ class HumanLossTerms:
     shape: Tensor
     keypoints2d: Tensor
     joints3d: Tensor
+    translation: Tensor
 
 
 def root_relative(points: Tensor, joints: Tensor) -> Tensor:
     """Points (B, N, 3) relative to the root joint ``joints[:, 0]``."""
     return points - joints[:, :1]
+
+
+def body_frame(points: Tensor, joints: Tensor, rotation: Tensor) -> Tensor:
+    """Points (B, N, 3) relative to the root joint, in the root's own axes:
+    ``rotation`` (B, 3, 3) turns those axes into the points' frame."""
+    return root_relative(points, joints) @ rotation
 
 
 def human_loss_terms(
@@ -36,12 +44,16 @@ def human_loss_terms(
     gt_pose: Tensor,
     gt_shape: Tensor,
     gt_keypoints: Tensor,
+    pred_root: Tensor,
+    gt_root: Tensor,
 ) -> HumanLossTerms:
     """The five terms.
 
     Vertices and 3D joints are compared root-relative in the camera frame
     (L2); poses as rotation matrices (L2), shapes L1; 2D joints are the full
-    perspective projections mapped into the crop's [-1, 1] coordinates (L2).
+    perspective projections mapped into the crop's [-1, 1] coordinates (L2);
+    the translation term is the L1 distance (m) of the camera-frame root
+    joints ``pred_root``, ``gt_root`` (B, 3).
     """
     return HumanLossTerms(
         vertices=mse_loss(
@@ -55,4 +67,5 @@ def human_loss_terms(
             root_relative(pred_joints, pred_joints),
             root_relative(gt_joints, gt_joints),
         ),
+        translation=l1_loss(pred_root, gt_root),
     )

@@ -4,7 +4,9 @@ Training (a Lightning module with manual optimisation, as ObjectNet's): the
 person box is jittered (scale and translation), cropped square, and HumanNet
 regresses pose, shape and crop camera; the body model turns both prediction
 and ground truth into camera-frame vertices and joints for the paper's five
-terms. With ``gan``, the predicted body's 7 contact-segment boxes (world
+terms (two extensions, off by default: ``loss_frame="body"`` compares the 3D
+terms in each root's own axes, ``lambda_translation`` weighs an L1 term on
+the root position). With ``gan``, the predicted body's 7 contact-segment boxes (world
 frame, differentiable through the body model and ``segment_box``) join the
 true objects in a fake graph against the real one (true body), both in one
 batch through the discriminator, which is then updated on detached fakes.
@@ -25,10 +27,11 @@ import torch
 from torch import Tensor
 
 from humanscene.config import HumanNetConfig, HumanTrainConfig, save_config
+from humanscene.errors import InputError
 from humanscene.files import write_atomic
 from humanscene.geometry.transforms import camera_to_world, project
 from humanscene.graph.scene_graph import degree_histogram, segment_boxes
-from humanscene.losses.human import HumanLossTerms, human_loss_terms
+from humanscene.losses.human import HumanLossTerms, body_frame, human_loss_terms
 from humanscene.metrics.physical import (
     contact,
     contact_tolerant,
@@ -37,6 +40,7 @@ from humanscene.metrics.physical import (
 )
 from humanscene.metrics.pose import mpjpe, pa_mpjpe, pa_v2v, v2v
 from humanscene.models.human_net import (
+    CAMERA_FROM_BODY,
     HumanNet,
     HumanParams,
     camera_frame_body,
@@ -174,6 +178,10 @@ class HumanModule(AdversarialModule):
     def __init__(
         self, config: HumanTrainConfig, body, deg: Tensor | None = None
     ) -> None:
+        if config.loss_frame not in ("camera", "body"):
+            raise InputError(
+                f"loss_frame must be 'camera' or 'body'; got {config.loss_frame!r}"
+            )
         super().__init__(config, build_human_net(config.model, body), deg)
         self.body = body
 
@@ -185,6 +193,7 @@ class HumanModule(AdversarialModule):
             + c.lambda_shape * terms.shape
             + c.lambda_keypoints2d * terms.keypoints2d
             + c.lambda_joints3d * terms.joints3d
+            + c.lambda_translation * terms.translation
         )
 
     def human_loss(self, batch: HumanBatch, person_boxes: Tensor):
@@ -197,17 +206,31 @@ class HumanModule(AdversarialModule):
         with torch.no_grad():
             gt_vertices, gt_joints = camera_frame_body(self.body, truth)
         crop_boxes = inputs["crop_boxes"].float()
+        keypoints = crop_keypoints(joints, batch.K, crop_boxes)
+        gt_keypoints = crop_keypoints(gt_joints, batch.K, crop_boxes)
+        roots = joints[:, 0], gt_joints[:, 0]
+        points_3d = vertices, joints, gt_vertices, gt_joints
+        if self.config.loss_frame == "body":
+            turn = CAMERA_FROM_BODY.to(joints)
+            pred_root, true_root = turn @ pred.pose[:, 0], turn @ truth.pose[:, 0]
+            points_3d = (
+                body_frame(vertices, joints, pred_root),
+                body_frame(joints, joints, pred_root),
+                body_frame(gt_vertices, gt_joints, true_root),
+                body_frame(gt_joints, gt_joints, true_root),
+            )
         terms = human_loss_terms(
-            vertices,
-            joints,
+            points_3d[0],
+            points_3d[1],
             pred.pose,
             pred.shape,
-            crop_keypoints(joints, batch.K, crop_boxes),
-            gt_vertices,
-            gt_joints,
+            keypoints,
+            points_3d[2],
+            points_3d[3],
             truth.pose,
             truth.shape,
-            crop_keypoints(gt_joints, batch.K, crop_boxes),
+            gt_keypoints,
+            *roots,
         )
         return self.weighted_loss(terms), vertices, terms
 
@@ -359,6 +382,11 @@ def metrics_markdown(metrics: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def load_human_net(path: str | Path) -> HumanNet:
-    """A HumanNet saved with its config (no code runs on load)."""
+def load_human_net(path: str | Path | None = None) -> HumanNet:
+    """A HumanNet saved with its config (no code runs on load); the shipped
+    weights when ``path`` is None."""
+    if path is None:
+        from humanscene.weights import HUMAN_WEIGHTS, shipped
+
+        path = shipped(HUMAN_WEIGHTS)
     return load_weights(path, HumanNetConfig, build_human_net, "HumanNet")

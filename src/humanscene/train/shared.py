@@ -73,17 +73,22 @@ def discriminator_step(
     return loss.detach()
 
 
-def network_schedule(optimizer, schedule: str, total_steps: int):
-    """The learning-rate schedule of a network's optimizer: ``"constant"`` (None)
-    or ``"cosine"`` (from the set rate down to 0 over ``total_steps``)."""
-    if schedule == "constant":
-        return None
-    if schedule != "cosine":
+def network_schedule(optimizer, schedule: str, total_steps: int, warmup: int = 0):
+    """The learning-rate schedule of a network's optimizer: ``"constant"`` or
+    ``"cosine"`` (from the set rate down to 0 over ``total_steps``), after a
+    linear warm-up over the first ``warmup`` steps; None when constant with no
+    warm-up."""
+    if schedule not in ("constant", "cosine"):
         raise InputError(f"schedule must be 'constant' or 'cosine'; got {schedule!r}")
+    if schedule == "constant" and warmup <= 0:
+        return None
     total = max(1, total_steps)
 
     def factor(step: int) -> float:
-        return 0.5 * (1 + math.cos(math.pi * min(step, total) / total))
+        ramp = min(1.0, (step + 1) / warmup) if warmup > 0 else 1.0
+        if schedule == "constant":
+            return ramp
+        return ramp * 0.5 * (1 + math.cos(math.pi * min(step, total) / total))
 
     return torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
 
@@ -124,7 +129,9 @@ class AdversarialModule(L.LightningModule):
                 )
             )
         total = self.trainer.estimated_stepping_batches
-        schedule = network_schedule(optimizers[0], self.config.schedule, total)
+        schedule = network_schedule(
+            optimizers[0], self.config.schedule, total, self.config.warmup_steps
+        )
         return optimizers if schedule is None else (optimizers, [schedule])
 
     def jittered(self, boxes: Tensor, images: Tensor) -> Tensor:
@@ -227,10 +234,17 @@ def save_weights(net: torch.nn.Module, config, path: Path) -> None:
 
 
 def load_weights(path: str | Path, config_cls, build, what: str):
-    """A network saved by :func:`save_weights`: ``build(config)`` makes it, then
-    the weights are loaded (no code runs on load). Errors name the file."""
+    """A network saved by :func:`save_weights` (or packed compactly, a
+    ``.safetensors`` file, see :mod:`humanscene.weights`): ``build(config)``
+    makes it, then the weights are loaded (no code runs on load). Errors name
+    the file."""
     path = Path(path)
-    data = read_torch_file(path)
+    if path.suffix == ".safetensors":
+        from humanscene.weights import load_compact
+
+        data = load_compact(path)
+    else:
+        data = read_torch_file(path)
     try:
         net = build(from_dict(config_cls, json.loads(data["config"])))
         net.load_state_dict(data["state_dict"])
