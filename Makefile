@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test test-all lint format bench clean
+.PHONY: install demo test test-all lint format bench clean
 
 install: $(STAMP)
 
@@ -13,6 +13,9 @@ $(STAMP): requirements.txt pyproject.toml
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps -e .
 	touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/humanscene demo --out outputs/demo
 
 test: $(STAMP)
 	$(PY) -m pytest -q
@@ -33,6 +36,8 @@ bench: $(STAMP)
 	$(PY) benchmarks/synth.py
 	$(PY) benchmarks/discriminator.py
 	$(PY) benchmarks/object_net.py
+	$(PY) benchmarks/human_net.py
+	$(VENV)/bin/humanscene bench
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache .ruff_cache

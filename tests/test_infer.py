@@ -139,3 +139,39 @@ def test_reconstruct_command_and_its_errors(reconstructor, frame, tmp_path, caps
         err = capsys.readouterr().err
         assert message in err and "Traceback" not in err, (message, err)
         assert not failed.exists()
+
+
+@pytest.mark.parametrize("finder", ["hand-written box", "mediapipe"])
+def test_reconstructs_a_real_photo_with_the_shipped_weights(tmp_path, finder):
+    """Grace Hopper's portrait (matplotlib's sample photo): the body stands
+    upright in the camera's view and its head projects onto her face."""
+    import json
+    from pathlib import Path
+
+    import matplotlib
+
+    from humanscene.body import load_body_model
+    from humanscene.cli import main
+    from humanscene.scene import Scene
+
+    photo = Path(matplotlib.get_data_path()) / "sample_data" / "grace_hopper.jpg"
+    args = ["reconstruct", str(photo), "--out", str(tmp_path / "out")]
+    if finder == "mediapipe":
+        pytest.importorskip("mediapipe")
+    else:
+        (tmp_path / "det.json").write_text(json.dumps({"people": [{"box": BOX}]}))
+        args += ["--detections", str(tmp_path / "det.json")]
+    assert main(args) == 0
+    scene = Scene.load(tmp_path / "out" / "scene.json")
+    (human,) = scene.humans
+    body = load_body_model(human.body_model)
+    out = body(human.pose[None], human.shape[None], human.transl[None])
+    joints_cam = scene.camera.to_camera(out.joints[0])
+    up_cam = joints_cam[15] - joints_cam[0]  # pelvis to head
+    assert up_cam[1] < -0.8 * up_cam.norm()  # upright: the head above the pelvis
+    head = scene.camera.project(out.joints[0, 15:16])[0]
+    assert FACE[0] < head[0] < FACE[2] and FACE[1] < head[1] < FACE[3], head
+
+
+BOX = [10, 24, 512, 600]  # her visible body, by eye
+FACE = [150, 60, 390, 340]  # her face and cap, by eye

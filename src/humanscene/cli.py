@@ -120,12 +120,6 @@ def run_eval_command(args: argparse.Namespace) -> int:
 
     from humanscene.files import write_atomic
 
-    if args.ckpt is None:
-        raise InputError(
-            f"eval {args.module} needs --ckpt RUN/"
-            f"{'objectnet' if args.module == 'object' else 'humannet'}.pt "
-            "(shipped default weights come with the reconstructor)"
-        )
     if args.module == "object":
         from humanscene.body import load_body_model
         from humanscene.train.object import (
@@ -166,19 +160,21 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
     from humanscene.infer import Reconstructor
     from humanscene.scene import Camera
 
-    if args.object_ckpt is None or args.human_ckpt is None:
-        raise InputError(
-            "reconstruct needs --object-ckpt RUN/objectnet.pt and --human-ckpt "
-            "RUN/humannet.pt (shipped default weights are not in this version yet)"
-        )
-    if args.detections is None:
-        raise InputError(
-            "reconstruct needs --detections FILE (objects and people with 2D boxes; "
-            "see the README)"
-        )
     image = read_rgb(args.image)
     height, width = image.shape[:2]
-    detections = Detections.load(args.detections, width, height)
+    detections = Detections()
+    if args.detections is not None:
+        detections = Detections.load(args.detections, width, height)
+    if not detections.people:
+        from humanscene.data.detect import detect_person
+
+        person = detect_person(image)
+        if person is None:
+            raise InputError(
+                f"{args.image}: no person found; give one in --detections FILE "
+                "(see the README)"
+            )
+        detections.people.append(person)
     camera = Camera.load(args.camera) if args.camera else None
     reconstructor = Reconstructor.from_checkpoint(
         args.object_ckpt, args.human_ckpt, args.precision
@@ -187,6 +183,58 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
     scene.image = str(Path(args.image).resolve())
     for path in export_scene(scene, image, args.out, reconstructor.body):
         print(path)
+    return 0
+
+
+def run_demo_command(args: argparse.Namespace) -> int:
+    """``humanscene demo``: an unseen synthetic room, reconstructed and scored."""
+    from humanscene.demo import run_demo
+
+    text = run_demo(
+        args.out, args.frames, args.object_ckpt, args.human_ckpt, args.precision
+    )
+    print(text, end="")
+    print(f"wrote {args.out}/frame_*/ (scene.json, scene.glb, overlay.png, views.png)")
+    return 0
+
+
+def run_bench_command(args: argparse.Namespace) -> int:
+    """``humanscene bench``: seconds per frame, end to end and per stage."""
+    import json
+
+    from humanscene.bench import bench_markdown, run_bench
+
+    if args.frames < 1:
+        raise InputError(f"--frames must be at least 1; got {args.frames}")
+    width, height = args.size
+    result = run_bench(
+        args.frames, width=width, height=height, precision=args.precision
+    )
+    if args.json:
+        print(json.dumps(result))
+    else:
+        size = f"{width}x{height}"
+        print(bench_markdown(result, args.frames, size, args.precision), end="")
+    return 0
+
+
+def run_pack_command(args: argparse.Namespace) -> int:
+    """``humanscene pack CKPT --out FILE``: a checkpoint in the compact format."""
+    import json
+
+    from humanscene.files import read_torch_file
+    from humanscene.weights import save_compact
+
+    data = read_torch_file(args.ckpt)
+    if not isinstance(data, dict) or not {"state_dict", "config"} <= data.keys():
+        raise InputError(
+            f"{args.ckpt}: not an objectnet.pt or humannet.pt written by "
+            "`humanscene train`"
+        )
+    if Path(args.out).suffix != ".safetensors":
+        raise InputError(f"--out {args.out}: name the file NAME.safetensors")
+    path = save_compact(data["state_dict"], json.loads(data["config"]), args.out)
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
     return 0
 
 
@@ -245,7 +293,8 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--data", required=True, help="dataset folder")
     evaluate.add_argument("--split", default="test")
     evaluate.add_argument(
-        "--ckpt", help="checkpoint (RUN/objectnet.pt or RUN/humannet.pt)"
+        "--ckpt",
+        help="checkpoint (RUN/objectnet.pt or RUN/humannet.pt; default: shipped)",
     )
     evaluate.add_argument(
         "--out", required=True, help="folder for metrics.json, metrics.md"
@@ -256,13 +305,47 @@ def build_parser() -> argparse.ArgumentParser:
         "reconstruct", help="one image with its detections -> scene files"
     )
     reconstruct.add_argument("image", help="an RGB image file")
-    reconstruct.add_argument("--detections", help="detections JSON (see README)")
+    reconstruct.add_argument(
+        "--detections",
+        help="detections JSON (see README); without people in it, the person is "
+        "found with mediapipe (the detect extra)",
+    )
     reconstruct.add_argument("--camera", help="camera JSON (K, width, height, pose)")
     reconstruct.add_argument("--out", required=True, help="folder for the outputs")
-    reconstruct.add_argument("--object-ckpt", help="RUN/objectnet.pt")
-    reconstruct.add_argument("--human-ckpt", help="RUN/humannet.pt")
+    reconstruct.add_argument(
+        "--object-ckpt", help="RUN/objectnet.pt (default: shipped weights)"
+    )
+    reconstruct.add_argument(
+        "--human-ckpt", help="RUN/humannet.pt (default: shipped weights)"
+    )
     reconstruct.add_argument("--precision", choices=["bf16", "32"], default="bf16")
     reconstruct.set_defaults(handler=run_reconstruct_command)
+
+    demo = commands.add_parser(
+        "demo", help="reconstruct an unseen synthetic room with the shipped weights"
+    )
+    demo.add_argument("--out", default="outputs/demo", help="folder for the outputs")
+    demo.add_argument("--frames", type=int, default=4, help="frames in the room")
+    demo.add_argument("--object-ckpt", help="default: shipped weights")
+    demo.add_argument("--human-ckpt", help="default: shipped weights")
+    demo.add_argument("--precision", choices=["bf16", "32"], default="bf16")
+    demo.set_defaults(handler=run_demo_command)
+
+    bench = commands.add_parser(
+        "bench", help="seconds per frame at the paper and light configurations"
+    )
+    bench.add_argument("--frames", type=int, default=20, help="timed frames")
+    bench.add_argument("--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT")
+    bench.add_argument("--precision", choices=["bf16", "32"], default="bf16")
+    bench.add_argument("--json", action="store_true", help="one JSON object")
+    bench.set_defaults(handler=run_bench_command)
+
+    pack = commands.add_parser(
+        "pack", help="a trained checkpoint as a compact .safetensors weights file"
+    )
+    pack.add_argument("ckpt", help="RUN/objectnet.pt or RUN/humannet.pt")
+    pack.add_argument("--out", required=True, help="NAME.safetensors")
+    pack.set_defaults(handler=run_pack_command)
     return parser
 
 

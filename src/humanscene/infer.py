@@ -59,6 +59,12 @@ def camera_pose_from_body(vertices_cam: Tensor, up_cam: Tensor) -> Tensor:
     return out
 
 
+def _clipped(box: Tensor, width: int, height: int) -> Tensor:
+    """A box cut to the image (a found person's box may reach past it)."""
+    limit = torch.tensor([width, height, width, height], dtype=box.dtype)
+    return torch.minimum(box.clamp_min(0), limit)
+
+
 class Reconstructor:
     """ObjectNet + HumanNet + body model, ready for frames.
 
@@ -82,9 +88,13 @@ class Reconstructor:
 
     @classmethod
     def from_checkpoint(
-        cls, object_ckpt: str | Path, human_ckpt: str | Path, precision="bf16"
+        cls,
+        object_ckpt: str | Path | None = None,
+        human_ckpt: str | Path | None = None,
+        precision="bf16",
     ) -> Reconstructor:
-        """A Reconstructor from ``objectnet.pt`` and ``humannet.pt`` files."""
+        """A Reconstructor from ``objectnet.pt`` and ``humannet.pt`` files (or
+        packed ``.safetensors``); the shipped weights where one is None."""
         from humanscene.train.human import body_model_for, load_human_net
         from humanscene.train.object import load_object_net
 
@@ -161,8 +171,10 @@ class Reconstructor:
                 pred.pose, pred.transl, world_from_camera[None]
             )
             humans.append(
-                Human(self.body.name, pose[0], pred.shape[0], transl[0], person.box2d)
-            )
+                Human(self.body.name, pose[0], pred.shape[0], transl[0],
+                      _clipped(person.box2d, width, height),
+                      keypoints2d=person.keypoints, mask=person.mask)
+            )  # fmt: skip
         if world_from_camera is None:
             world_from_camera = torch.eye(4)
             world_from_camera[:3, :3] = torch.tensor(

@@ -141,7 +141,7 @@ def test_bad_inputs_give_clear_errors(synth_root, tmp_path, capsys):
     (tmp_path / "junk.pt").write_bytes(b"x")
     with pytest.raises(InputError, match="not a readable checkpoint"):
         load_object_net(tmp_path / "junk.pt")
-    assert (
-        main(["eval", "object", "--data", str(synth_root), "--out", str(tmp_path)]) == 2
-    )
-    assert "needs --ckpt" in capsys.readouterr().err
+    # without --ckpt: the shipped weights
+    out = tmp_path / "shipped"
+    assert main(["eval", "object", "--data", str(synth_root), "--out", str(out)]) == 0
+    assert 0 <= json.loads((out / "metrics.json").read_text())["iou3d"] <= 1

@@ -32,11 +32,13 @@ from humanscene.errors import InputError
 
 @dataclass
 class Detection:
-    """One detected element: category (``"person"`` for people), box, mask."""
+    """One detected element: category (``"person"`` for people), box, mask and,
+    for people found by :mod:`humanscene.data.detect`, 2D keypoints."""
 
     category: str
     box2d: Tensor  # (4,)
     mask: Tensor | None = None  # (H, W) bool
+    keypoints: Tensor | None = None  # (K, 3) pixels and confidence
 
 
 @dataclass

@@ -1,7 +1,8 @@
 """ObjectNet's box parameterisation (Total3D's ODN, SPEC §6): 3D boxes to
 network targets and head outputs back to world-frame boxes.
 
-- size: ``delta`` with ``size = (1 + delta) * prior[category]``;
+- size: ``delta`` with ``size = (1 + delta) * prior[category]`` (1 + delta
+  clamped at 0.05, so a confused net still gives a real box);
 - yaw: 6 bins of 60 degrees tiling [-pi, pi), class + residual in bin widths,
   relative to the camera's heading: 0 means the object's front (its -y)
   faces the camera;
@@ -30,6 +31,9 @@ YAW_BINS = 6
 DISTANCE_BINS = 6
 DISTANCE_BIN_WIDTH = 1.0  # metres
 YAW_BIN_WIDTH = 2 * math.pi / YAW_BINS
+
+
+MIN_SIZE_FACTOR = 0.05  # decoded sizes are at least 5% of the category prior
 
 
 def size_priors(device=None, dtype=torch.float32) -> Tensor:
@@ -149,7 +153,8 @@ def decode_boxes(
     Args: as :func:`encode_boxes`.
     """
     priors = size_priors(box2d.device, params.size_delta.dtype)[categories]
-    size = (1 + params.size_delta) * priors
+    # An untrained or confused net can ask for delta <= -1: keep boxes real.
+    size = (1 + params.size_delta).clamp_min(MIN_SIZE_FACTOR) * priors
     rows = torch.arange(len(box2d), device=box2d.device)
     yaw_bin, distance_bin = params.yaw_bin, params.distance_bin
     relative_yaw = (

@@ -328,6 +328,11 @@ def metrics_markdown(metrics: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def load_object_net(path: str | Path) -> ObjectNet:
-    """An ObjectNet saved with its config (no code runs on load)."""
+def load_object_net(path: str | Path | None = None) -> ObjectNet:
+    """An ObjectNet saved with its config (no code runs on load); the shipped
+    weights when ``path`` is None."""
+    if path is None:
+        from humanscene.weights import OBJECT_WEIGHTS, shipped
+
+        path = shipped(OBJECT_WEIGHTS)
     return load_weights(path, ObjectNetConfig, ObjectNet, "ObjectNet")

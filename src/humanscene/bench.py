@@ -1,0 +1,115 @@
+"""``humanscene bench``: time per frame of the whole Reconstructor, and of its
+stages, at the paper and light configurations.
+
+A frame is one person and 8 objects in a ``width`` x ``height`` image, with a
+known camera (the estimated-camera path adds no network work). The light
+configuration runs the shipped weights; the paper one (not shipped: its
+networks are over the size limit) runs freshly initialised networks, which
+take the same time. Stages are those the Reconstructor records in
+``Scene.meta["seconds"]``: ``human`` (crop, HumanNet, body model), ``objects``
+(crops, ObjectNet, box decoding, template meshes) and ``total``.
+"""
+
+from __future__ import annotations
+
+import statistics
+
+import numpy as np
+import torch
+
+from humanscene.data.detections import Detection, Detections
+from humanscene.scene import Camera
+
+CONFIGURATIONS = ("paper", "light")
+
+
+def bench_frame(width: int, height: int, objects: int = 8, seed: int = 0):
+    """A deterministic noise image, its detections (one person, ``objects``
+    furniture boxes with their masks) and a level camera 1.4 m up."""
+    from humanscene.constants import OBJECT_CATEGORIES
+    from humanscene.data.crops import box_masks
+    from humanscene.infer import default_intrinsics
+
+    rng = np.random.default_rng(seed)
+    image = rng.integers(0, 256, (height, width, 3), dtype=np.uint8)
+    corners = rng.uniform(0, 0.8, (objects, 2)) * [width, height]
+    sizes = rng.uniform(0.1, 0.2, (objects, 2)) * [width, height]
+    boxes = torch.tensor(np.concatenate([corners, corners + sizes], 1)).float()
+    masks = box_masks(boxes, height, width)
+    detections = Detections(
+        [
+            Detection(OBJECT_CATEGORIES[k % len(OBJECT_CATEGORIES)], boxes[k], masks[k])
+            for k in range(objects)
+        ],
+        [Detection("person", torch.tensor([0.4, 0.2, 0.55, 0.9]) * torch.tensor(
+            [width, height, width, height]))],
+    )  # fmt: skip
+    world_from_camera = torch.eye(4)
+    world_from_camera[:3, :3] = torch.tensor([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])
+    world_from_camera[2, 3] = 1.4
+    camera = Camera(default_intrinsics(width, height), width, height, world_from_camera)
+    return image, detections, camera
+
+
+def reconstructor_for(name: str, precision: str, body):
+    """The Reconstructor of a configuration (see the module docstring)."""
+    from humanscene.config import HumanNetConfig, ObjectNetConfig, apply_preset
+    from humanscene.infer import Reconstructor
+    from humanscene.models.object_net import ObjectNet
+    from humanscene.train.human import build_human_net, load_human_net
+    from humanscene.train.object import load_object_net
+
+    if name == "light":
+        return Reconstructor(load_object_net(), load_human_net(), body, precision)
+    object_config = apply_preset(ObjectNetConfig(mask=True), name)
+    human_config = apply_preset(HumanNetConfig(), name)
+    return Reconstructor(
+        ObjectNet(object_config), build_human_net(human_config, body), body, precision
+    )
+
+
+def run_bench(
+    frames: int = 20,
+    warmup: int = 3,
+    width: int = 640,
+    height: int = 480,
+    precision: str = "bf16",
+) -> dict:
+    """``{config: {"median_s", "p90_s", "stages": {stage: median_s}}}``."""
+    from humanscene.body import load_body_model
+
+    body = load_body_model("anny")
+    image, detections, camera = bench_frame(width, height)
+    out = {}
+    for name in CONFIGURATIONS:
+        reconstructor = reconstructor_for(name, precision, body)
+        seconds: dict[str, list[float]] = {}
+        for i in range(warmup + frames):
+            scene = reconstructor(image, detections, camera)
+            if i >= warmup:
+                for stage, value in scene.meta["seconds"].items():
+                    seconds.setdefault(stage, []).append(value)
+        total = seconds.pop("total")
+        out[name] = {
+            "median_s": statistics.median(total),
+            "p90_s": float(np.percentile(total, 90)),
+            "stages": {k: statistics.median(v) for k, v in seconds.items()},
+        }
+    return out
+
+
+def bench_markdown(result: dict, frames: int, size: str, precision: str) -> str:
+    lines = [
+        f"{frames} frames of one person and 8 objects at {size}, {precision}, "
+        f"{torch.get_num_threads()} threads (seconds per frame)",
+        "",
+        "| configuration | median | p90 | human (median) | objects (median) |",
+        "|---|---|---|---|---|",
+    ]
+    for name, row in result.items():
+        stages = row["stages"]
+        lines.append(
+            f"| {name} | {row['median_s']:.3f} | {row['p90_s']:.3f} | "
+            f"{stages.get('human', 0):.3f} | {stages.get('objects', 0):.3f} |"
+        )
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,43 @@
+import builtins
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from humanscene.data.detect import detect_person
+from humanscene.errors import InputError
+
+
+def grace_hopper() -> np.ndarray:
+    import matplotlib
+    from PIL import Image
+
+    path = Path(matplotlib.get_data_path()) / "sample_data" / "grace_hopper.jpg"
+    return np.asarray(Image.open(path).convert("RGB"))
+
+
+def test_finds_the_person_in_a_real_photo():
+    pytest.importorskip("mediapipe")
+    image = grace_hopper()  # a head-and-shoulders portrait, 512 x 600
+    person = detect_person(image)
+    assert person is not None and person.keypoints.shape == (33, 3)
+    nose, left_shoulder, right_shoulder = person.keypoints[[0, 11, 12]]
+    assert 200 < nose[0] < 340 and 150 < nose[1] < 300  # the face
+    assert left_shoulder[1] > nose[1] and right_shoulder[1] > nose[1]
+    assert 0.3 < person.mask.float().mean() < 0.8
+    x0, y0, x1, y1 = person.box2d.tolist()
+    assert x0 < 50 and y0 < 60 and y1 > 600  # her body goes on below the frame
+    assert detect_person(np.zeros((120, 160, 3), np.uint8)) is None
+
+
+def test_without_mediapipe_the_error_says_how_to_install(monkeypatch):
+    real_import = builtins.__import__
+
+    def no_mediapipe(name, *args, **kwargs):
+        if name.startswith("mediapipe"):
+            raise ImportError(name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_mediapipe)
+    with pytest.raises(InputError, match=r"mediapipe==0.10.21"):
+        detect_person(np.zeros((8, 8, 3), np.uint8))
