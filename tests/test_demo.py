@@ -29,6 +29,8 @@ def test_demo_reconstructs_an_unseen_room(tmp_path, capsys):
     (row,) = json.loads((tmp_path / "metrics.json").read_text())["frames"].values()
     assert row["pa_mpjpe"] < 200 and row["mpjpe"] < 1000
     assert 0 <= row["iou3d"] <= 1 and 0 <= row["non_collision"] <= 1
+    assert main(["demo", "--out", str(tmp_path / "none"), "--frames", "0"]) == 2
+    assert not (tmp_path / "none").exists()
 
 
 def test_bench_json(capsys):

@@ -190,6 +190,8 @@ def run_demo_command(args: argparse.Namespace) -> int:
     """``humanscene demo``: an unseen synthetic room, reconstructed and scored."""
     from humanscene.demo import run_demo
 
+    if args.frames < 1:
+        raise InputError(f"--frames must be at least 1; got {args.frames}")
     text = run_demo(
         args.out, args.frames, args.object_ckpt, args.human_ckpt, args.precision
     )
@@ -225,14 +227,14 @@ def run_pack_command(args: argparse.Namespace) -> int:
     from humanscene.files import read_torch_file
     from humanscene.weights import save_compact
 
+    if Path(args.out).suffix != ".safetensors":
+        raise InputError(f"--out {args.out}: name the file NAME.safetensors")
     data = read_torch_file(args.ckpt)
     if not isinstance(data, dict) or not {"state_dict", "config"} <= data.keys():
         raise InputError(
             f"{args.ckpt}: not an objectnet.pt or humannet.pt written by "
             "`humanscene train`"
         )
-    if Path(args.out).suffix != ".safetensors":
-        raise InputError(f"--out {args.out}: name the file NAME.safetensors")
     path = save_compact(data["state_dict"], json.loads(data["config"]), args.out)
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
     return 0

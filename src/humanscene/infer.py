@@ -20,7 +20,7 @@ import torch
 from torch import Tensor
 
 from humanscene.data.crops import box_masks, image_tensor, occlusion_masks
-from humanscene.data.detections import Detections
+from humanscene.data.detections import Detections, clip_box
 from humanscene.errors import InputError
 from humanscene.models.human_net import (
     CAMERA_FROM_BODY,
@@ -57,12 +57,6 @@ def camera_pose_from_body(vertices_cam: Tensor, up_cam: Tensor) -> Tensor:
     out[:3, :3] = camera_from_world.T
     out[2, 3] = -float((vertices_cam @ z).min())
     return out
-
-
-def _clipped(box: Tensor, width: int, height: int) -> Tensor:
-    """A box cut to the image (a found person's box may reach past it)."""
-    limit = torch.tensor([width, height, width, height], dtype=box.dtype)
-    return torch.minimum(box.clamp_min(0), limit)
 
 
 class Reconstructor:
@@ -172,7 +166,7 @@ class Reconstructor:
             )
             humans.append(
                 Human(self.body.name, pose[0], pred.shape[0], transl[0],
-                      _clipped(person.box2d, width, height),
+                      clip_box(person.box2d, width, height),
                       keypoints2d=person.keypoints, mask=person.mask)
             )  # fmt: skip
         if world_from_camera is None:

@@ -125,22 +125,11 @@ def test_box_info_switch(use_info, rng):
     net = ObjectNet(config).eval()
     crops = torch.randn(1, 3, 64, 64, generator=rng)
     args = torch.tensor([0]), torch.zeros(1, dtype=torch.long)
-    near = net(
-        crops,
-        None,
-        torch.tensor([[100.0, 60, 220, 200]]),
-        *args,
-        intrinsics(1),
-        poses(1),
-    )
-    far = net(
-        crops,
-        None,
-        torch.tensor([[150.0, 100, 180, 135]]),
-        *args,
-        intrinsics(1),
-        poses(1),
-    )
+
+    def at(box):
+        return net(crops, None, torch.tensor([box]), *args, intrinsics(1), poses(1))
+
+    near, far = at([100.0, 60, 220, 200]), at([150.0, 100, 180, 135])
     assert torch.allclose(near.distance_logits, far.distance_logits) != use_info
     if use_info:
         with pytest.raises(ValueError, match="pass K"):

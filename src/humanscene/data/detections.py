@@ -93,6 +93,12 @@ class Detections:
         return cls(objects, people)
 
 
+def clip_box(box: Tensor, width: int, height: int) -> Tensor:
+    """A (4,) box cut to a ``width`` x ``height`` image."""
+    limit = torch.tensor([width, height, width, height], dtype=box.dtype)
+    return torch.minimum(box.clamp_min(0), limit)
+
+
 def _detection(item, kind, where, folder: Path, width, height) -> Detection:
     if not isinstance(item, dict):
         raise InputError(f"{where}: expected an object")
@@ -118,9 +124,7 @@ def _detection(item, kind, where, folder: Path, width, height) -> Detection:
         raise InputError(
             f"{where}: box {box.tolist()} lies outside the {width}x{height} image"
         )
-    box = torch.tensor(
-        [max(x0, 0.0), max(y0, 0.0), min(x1, float(width)), min(y1, float(height))]
-    )
+    box = clip_box(box, width, height)
     mask = item.get("mask")
     if mask is not None:
         mask = _mask(mask, where, folder, width, height)
