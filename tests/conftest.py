@@ -63,3 +63,32 @@ def fake_smplx_file(tmp_path_factory):
         lmk_bary_coords=np.full((51, 3), 1 / 3),
     )
     return path
+
+
+@pytest.fixture(scope="session")
+def tiny_reconstructor(anny_body):
+    """A Reconstructor of small untrained networks (fast; not the shipped ones)."""
+    from humanscene.config import HumanNetConfig, ObjectNetConfig
+    from humanscene.infer import Reconstructor
+    from humanscene.models.human_net import HumanNet
+    from humanscene.models.object_net import ObjectNet
+
+    torch.manual_seed(0)
+    objects = ObjectNet(ObjectNetConfig(backbone="resnet18", crop_size=64, mask=True))
+    human = HumanNet(
+        HumanNetConfig(backbone="resnet18", crop_size=64, object_backbone="resnet18",
+                       object_crop_size=32, hidden=64)
+    )  # fmt: skip
+    return Reconstructor(objects, human, anny_body)
+
+
+@pytest.fixture(scope="session")
+def tiny_checkpoints(tiny_reconstructor, tmp_path_factory):
+    """A folder with ``objectnet.pt`` and ``humannet.pt`` of the tiny networks."""
+    from humanscene.train.shared import save_weights
+
+    folder = tmp_path_factory.mktemp("tiny_checkpoints")
+    for net, name in ((tiny_reconstructor.object_net, "objectnet.pt"),
+                      (tiny_reconstructor.human_net, "humannet.pt")):  # fmt: skip
+        save_weights(net, net.config, folder / name)
+    return folder

@@ -115,11 +115,27 @@ def run_train_command(args: argparse.Namespace) -> int:
 
 
 def run_eval_command(args: argparse.Namespace) -> int:
-    """``humanscene eval object|human``: metrics of a checkpoint on a split."""
+    """``humanscene eval [scene|object|human]``: metrics on a split."""
     import json
 
     from humanscene.files import write_atomic
 
+    if args.module == "scene":
+        from humanscene.evaluate import report_markdown, run_eval
+
+        if args.ckpt:
+            raise InputError(
+                "eval scene takes --object-ckpt and --human-ckpt, not --ckpt"
+            )
+        metrics = run_eval(
+            args.data, args.out, args.split, args.object_ckpt, args.human_ckpt,
+            args.precision, args.limit, progress=sys.stderr.isatty(),
+        )  # fmt: skip
+        print(report_markdown({"humanscene": metrics}).split("## humanscene:")[0])
+        print(f"wrote {args.out}/metrics.json, report.md, plots, qualitative.png")
+        return 0
+    if args.object_ckpt or args.human_ckpt:
+        raise InputError(f"eval {args.module} takes --ckpt")
     if args.module == "object":
         from humanscene.body import load_body_model
         from humanscene.train.object import (
@@ -197,6 +213,21 @@ def run_demo_command(args: argparse.Namespace) -> int:
     )
     print(text, end="")
     print(f"wrote {args.out}/frame_*/ (scene.json, scene.glb, overlay.png, views.png)")
+    return 0
+
+
+def run_ablate_command(args: argparse.Namespace) -> int:
+    """``humanscene ablate``: Tables 4 and 6 over seeds."""
+    from humanscene.ablate import ablation_markdown, run_ablation
+
+    modules = (args.only,) if args.only else ("object", "human")
+    summary = run_ablation(
+        args.data, args.out, args.budget, args.seeds, args.preset, tuple(args.set),
+        modules, progress=sys.stderr.isatty(),
+        log=lambda text: print(text, file=sys.stderr),
+    )  # fmt: skip
+    print(ablation_markdown(summary), end="")
+    print(f"wrote {args.out}/ablation.json, ablation.md")
     return 0
 
 
@@ -290,16 +321,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.set_defaults(handler=run_train_command)
 
-    evaluate = commands.add_parser("eval", help="evaluate a module on a split")
-    evaluate.add_argument("module", choices=["object", "human"])
-    evaluate.add_argument("--data", required=True, help="dataset folder")
+    evaluate = commands.add_parser(
+        "eval", help="evaluate the whole reconstruction (or one module) on a split"
+    )
+    evaluate.add_argument(
+        "module", nargs="?", default="scene", choices=["scene", "object", "human"],
+        help="scene (default): the Reconstructor, objects and human together",
+    )  # fmt: skip
+    evaluate.add_argument("--data", required=True, help="dataset folder or PROX root")
     evaluate.add_argument("--split", default="test")
     evaluate.add_argument(
         "--ckpt",
-        help="checkpoint (RUN/objectnet.pt or RUN/humannet.pt; default: shipped)",
+        help="object|human: RUN/objectnet.pt or RUN/humannet.pt (default: shipped)",
     )
+    evaluate.add_argument("--object-ckpt", help="scene: ObjectNet (default: shipped)")
+    evaluate.add_argument("--human-ckpt", help="scene: HumanNet (default: shipped)")
+    evaluate.add_argument("--precision", choices=["bf16", "32"], default="bf16")
+    evaluate.add_argument("--limit", type=int, help="scene: only the first N frames")
     evaluate.add_argument(
-        "--out", required=True, help="folder for metrics.json, metrics.md"
+        "--out", required=True, help="folder for metrics.json and the report"
     )
     evaluate.set_defaults(handler=run_eval_command)
 
@@ -332,6 +372,23 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--human-ckpt", help="default: shipped weights")
     demo.add_argument("--precision", choices=["bf16", "32"], default="bf16")
     demo.set_defaults(handler=run_demo_command)
+
+    ablate = commands.add_parser(
+        "ablate", help="train and evaluate the paper's ablations over seeds"
+    )
+    ablate.add_argument("--data", required=True, help="dataset folder")
+    ablate.add_argument("--out", required=True, help="folder for runs and tables")
+    ablate.add_argument(
+        "--budget", type=float, default=5.0, help="minutes of training per run"
+    )
+    ablate.add_argument("--seeds", type=int, default=3)
+    ablate.add_argument("--preset", default="light", help="paper or light")
+    ablate.add_argument("--only", choices=["object", "human"])
+    ablate.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="a setting for every run (e.g. batch_size=16)",
+    )  # fmt: skip
+    ablate.set_defaults(handler=run_ablate_command)
 
     bench = commands.add_parser(
         "bench", help="seconds per frame at the paper and light configurations"

@@ -165,6 +165,10 @@ class HumanNetConfig:
     ResNet-34 features of each element)."""
     object_crop_size: int = 128
     """Side of those object crops (an economy: 128, not ObjectNet's 256)."""
+    floor_info: bool = True
+    """Give the regressor where the ray through the person box's bottom edge meets
+    the floor, the camera height and gravity, from the camera pose when it is
+    known (an extension, as ObjectNet's ``floor_info``). False is the paper's."""
     iterations: int = 3
     """Iterative-regressor steps."""
     hidden: int = 1024
@@ -225,6 +229,9 @@ class HumanTrainConfig:
     """Person boxes are rescaled by up to this share in training."""
     augment_shift: float = 0.05
     """Person boxes move by up to this share of their size in training."""
+    floor_dropout: float = 0.2
+    """With ``model.floor_info``, this share of training people get no floor
+    information (as with an unknown camera), so the network copes without."""
     precision: str = "bf16-mixed"
     """Lightning precision: "bf16-mixed" or "32"."""
     seed: int = 0

@@ -45,6 +45,9 @@ SMPL_JOINT_NAMES: tuple[str, ...] = (
 SMPL_PARENTS: tuple[int, ...] = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8)
 SMPL_PARENTS += (9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21)
 
+INTERACTION_KINDS: tuple[str, ...] = ("stand", "sit", "lie", "touch")
+"""The coarse interaction kinds of the per-interaction tables."""
+
 # Contact metric tolerance (SPEC §9): a vertex within 2 cm of the scene touches it.
 CONTACT_TOLERANCE_M = 0.02
 

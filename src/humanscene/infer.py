@@ -150,10 +150,15 @@ class Reconstructor:
                 inputs = human_net_inputs(
                     self.human_net.config, images, person.box2d[None], K[None],
                     boxes2d, frames,
+                    None if world_from_camera is None else world_from_camera[None],
                 )  # fmt: skip
                 pred = self.human_net(**inputs)
             vertices_cam, _ = camera_frame_body(self.body, pred)
             stages["human"] = time.perf_counter() - t0
+            if world_from_camera is None and self.human_net.config.floor_info:
+                meta["person_floor"] = (
+                    "camera pose unknown: the body was placed without floor information"
+                )
             if world_from_camera is None:
                 up = CAMERA_FROM_BODY @ pred.pose[0, 0] @ torch.tensor([0.0, 0, 1])
                 world_from_camera = camera_pose_from_body(vertices_cam[0], up)

@@ -12,7 +12,9 @@ from humanscene.models.human_net import (
     camera_frame_body,
     crop_to_full_translation,
     full_to_crop_camera,
+    human_net_inputs,
     person_crop_boxes,
+    person_floor_info,
     pose_in_camera,
     pose_in_world,
 )
@@ -132,3 +134,93 @@ def test_human_net_takes_its_sizes_from_the_body_model(fake_smplx_file, rng):
     assert net.shape_range is None  # SMPL-X betas are unbounded
     vertices, joints = camera_frame_body(body, out)
     assert vertices.shape == (1, 10475, 3) and joints.shape == (1, 24, 3)
+
+
+def tilted_camera(height: float = 1.4, pitch_deg: float = 20.0) -> torch.Tensor:
+    """world_from_camera (1, 4, 4): looking along world +y, tilted down."""
+    pitch = torch.deg2rad(torch.tensor(pitch_deg))
+    c, s = torch.cos(pitch), torch.sin(pitch)
+    forward = torch.stack([torch.tensor(0.0), c, -s])
+    down = torch.stack([torch.tensor(0.0), -s, -c])
+    pose = torch.eye(4)
+    pose[:3, :3] = torch.stack([torch.tensor([1.0, 0, 0]), down, forward], dim=1)
+    pose[2, 3] = height
+    return pose[None]
+
+
+def test_floor_info_finds_the_feet_and_implies_their_crop_scale():
+    """A person box whose bottom edge is the image of a floor point: the floor
+    numbers give that point's depth, the camera height and gravity, and the
+    implied crop scale turns back into that depth."""
+    pose = tilted_camera()
+    feet_world = torch.tensor([0.3, 3.0, 0.0])
+    feet_cam = pose[0, :3, :3].T @ (feet_world - pose[0, :3, 3])
+    u, v = project(feet_cam[None, None], K)[0, 0]
+    box = torch.tensor([[u - 30, v - 160, u + 30, v]])
+    crop = person_crop_boxes(box)
+    info = person_floor_info(box, crop, K, pose)
+    assert info[0, :2].tolist() == [1.0, 1.0]
+    assert torch.allclose(info[0, 2].exp(), feet_cam[2], rtol=1e-5)
+    assert torch.allclose(info[0, 3], torch.tensor(1.4))
+    assert torch.allclose(info[0, 5:], pose[0, 2, :3])  # world up, camera frame
+    camera = torch.stack([info[0, 4], torch.tensor(0.0), torch.tensor(0.0)])[None]
+    depth = crop_to_full_translation(camera, crop, K)[0, 2]
+    assert torch.allclose(depth, feet_cam[2], rtol=1e-5)
+    # a box above the horizon never meets the floor; no pose: all unknown
+    high = torch.tensor([[150.0, 0, 200, 10]])
+    above = person_floor_info(high, person_crop_boxes(high), K, tilted_camera(1.4, -30))
+    assert above[0, 0] == 1 and above[0, 1] == 0 and above[0, 2] == 0
+    assert torch.equal(person_floor_info(box, crop, K), torch.zeros(1, 8))
+
+
+def test_floor_info_switch_and_unknown_pose():
+    """With ``floor_info`` the camera pose changes the output for the same crop,
+    and None (an unknown pose) is the all-zero input; without it the inputs
+    carry no floor numbers."""
+    torch.manual_seed(0)
+    config = HumanNetConfig(backbone="resnet18", crop_size=64, relation=False)
+    net = HumanNet(config).eval()
+    images = torch.rand(1, 3, 120, 160)
+    box = torch.tensor([[50.0, 10, 90, 110]])
+    with torch.no_grad():
+        low = net(
+            **human_net_inputs(
+                config, images, box, K, world_from_camera=tilted_camera(1.0)
+            )
+        )
+        high = net(
+            **human_net_inputs(
+                config, images, box, K, world_from_camera=tilted_camera(2.5)
+            )
+        )
+        unknown = net(**human_net_inputs(config, images, box, K))
+        zeros = net(
+            **{**human_net_inputs(config, images, box, K), "floor": torch.zeros(1, 8)}
+        )
+    assert not torch.allclose(low.camera, high.camera)
+    assert torch.equal(unknown.camera, zeros.camera)
+    plain = HumanNetConfig(
+        backbone="resnet18", crop_size=64, relation=False, floor_info=False
+    )
+    assert "floor" not in human_net_inputs(
+        plain, images, box, K, world_from_camera=tilted_camera()
+    )
+
+
+def test_the_mean_camera_puts_the_root_at_the_feet_depth():
+    """With the floor known, the regressor's mean crop camera means 'the root is
+    as deep as the floor point under the box'; unknown, it is the plain mean."""
+    torch.manual_seed(0)
+    config = HumanNetConfig(backbone="resnet18", crop_size=64, relation=False)
+    net = HumanNet(config).eval()
+    for decoder in net.decoders:
+        torch.nn.init.zeros_(decoder.weight)
+    images = torch.rand(1, 3, 240, 320)
+    box = torch.tensor([[140.0, 60, 180, 200]])
+    pose = tilted_camera(1.4, 15)
+    with torch.no_grad():
+        inputs = human_net_inputs(config, images, box, K, world_from_camera=pose)
+        known = net(**inputs)
+        unknown = net(**human_net_inputs(config, images, box, K))
+    assert torch.allclose(known.transl[0, 2], inputs["floor"][0, 2].exp(), rtol=1e-4)
+    assert torch.allclose(unknown.camera, torch.tensor([[0.9, 0.0, 0.0]]))

@@ -2,7 +2,14 @@
 
 Crops are bilinear resamplings of each box to S x S (``torchvision.ops.roi_align``,
 pixel-area aligned), the whole box stretched to the square as Total3D does;
-images are normalised with the ImageNet mean and deviation.
+images are normalised with the ImageNet mean and deviation. By default each
+output pixel averages ``ceil(box side / S)`` samples a side (roi_align's
+adaptive sampling: one where the box is upsampled, as furniture crops mostly
+are, more where it is shrunk); ``sampling_ratio=2`` takes a fixed 2 x 2. The
+shipped networks were trained with 2 x 2. ObjectNet's crops use adaptive
+sampling: 8 crops of 256 px and their masks take 15 ms instead of 50 ms here,
+and the shipped ObjectNet's test IoU3D moved from 0.4173 to 0.4165. HumanNet
+keeps 2 x 2 (one person crop; adaptive cost its test MPJPE 5 mm).
 """
 
 from __future__ import annotations
@@ -20,11 +27,15 @@ def image_tensor(image: Tensor) -> Tensor:
     return image.permute(2, 0, 1).float() / 255.0
 
 
-def crop_images(images: Tensor, boxes: Tensor, frames: Tensor, size: int) -> Tensor:
+def crop_images(
+    images: Tensor, boxes: Tensor, frames: Tensor, size: int, sampling_ratio: int = 0
+) -> Tensor:
     """Normalised crops (K, 3, S, S) of boxes (K, 4) in images (B, 3, H, W),
-    box k taken from image ``frames[k]``."""
+    box k taken from image ``frames[k]`` (``sampling_ratio``: see above)."""
     rois = torch.cat([frames[:, None].to(boxes), boxes], dim=1)
-    crops = roi_align(images, rois, output_size=size, sampling_ratio=2, aligned=True)
+    crops = roi_align(
+        images, rois, output_size=size, sampling_ratio=sampling_ratio, aligned=True
+    )
     mean = crops.new_tensor(IMAGENET_MEAN)[:, None, None]
     std = crops.new_tensor(IMAGENET_STD)[:, None, None]
     return (crops - mean) / std
@@ -36,7 +47,7 @@ def crop_masks(masks: Tensor, boxes: Tensor, size: int) -> Tensor:
         [torch.arange(len(boxes), device=boxes.device)[:, None].to(boxes), boxes], dim=1
     )
     return roi_align(
-        masks[:, None].float(), rois, output_size=size, sampling_ratio=2, aligned=True
+        masks[:, None].float(), rois, output_size=size, sampling_ratio=0, aligned=True
     )
 
 

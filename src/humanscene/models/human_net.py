@@ -7,6 +7,21 @@ ResNet-18/34 trunk, pooled to 2x2) is added; CLIFF's box information is
 appended; then HMR's iterative regressor refines 6D joint rotations, shape and
 the crop camera ``(s, tx, ty)`` from mean parameters in 3 steps.
 
+``floor_info`` (an extension, on by default; the paper's network has none)
+adds, through a small MLP (8 -> 256 -> 2048), what the camera pose says about
+where the person is: the viewing ray through the middle of the person box's
+bottom edge meets the floor where the feet usually are. The 8 numbers are a
+flag that the pose is known (all zero otherwise, as without a camera), a flag
+that the ray meets the floor, the log of that point's depth, the camera's
+height, the crop scale ``s`` a root at that depth would have, and the world's
+up direction in the camera frame. Where the floor point is known, the
+regressed crop scale is also taken relative to it
+(:func:`floor_scaled_camera`), so the network predicts the root's depth as a
+ratio to the feet's rather than from nothing. On ds500 that point's depth is
+within 0.11 m (median) of the root's for standing and touching people
+(0.2-0.3 m sitting, 1.2 m lying, where the box's bottom is not the feet),
+against a 0.36 m mean root error without it.
+
 Frames: the regressed root rotation is in the *camera-aligned body frame*: the
 body model's canonical frame (z up, facing -y) turned by ``CAMERA_FROM_BODY``
 into the camera's (x right, y down, z forward), so identity is a person
@@ -26,11 +41,15 @@ from torch import Tensor, nn
 from humanscene.config import HumanNetConfig
 from humanscene.data.crops import crop_images
 from humanscene.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
+from humanscene.geometry.transforms import ray_directions
 from humanscene.models.backbones import ResNetTrunk
 from humanscene.models.relation import RelationNet
 
 FEATURE_DIM = 2048
 BOX_INFO_DIM = 3
+FLOOR_INFO_DIM = 8
+MIN_DOWN = 0.02  # a ray must point down this much (unit z) to meet the floor
+CROP_SAMPLING = 2  # roi_align samples a side per crop pixel (data/crops.py)
 CAMERA_INIT = (0.9, 0.0, 0.0)
 
 CAMERA_FROM_BODY = torch.tensor([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
@@ -62,6 +81,51 @@ def bbox_info(crop_boxes: Tensor, K: Tensor) -> Tensor:
     centre = (crop_boxes[:, :2] + crop_boxes[:, 2:]) / 2 - K[:, :2, 2]
     side = crop_boxes[:, 2:3] - crop_boxes[:, 0:1]
     return torch.cat([centre / f * 2.8, (side - 0.24 * f) / (0.06 * f)], dim=1)
+
+
+def person_floor_info(
+    person_boxes: Tensor,
+    crop_boxes: Tensor,
+    K: Tensor,
+    world_from_camera: Tensor | None = None,
+) -> Tensor:
+    """(B, 8) floor information of person boxes (see the module docstring);
+    zeros when the camera pose is unknown (``world_from_camera`` None)."""
+    if world_from_camera is None:
+        return person_boxes.new_zeros(len(person_boxes), FLOOR_INFO_DIM)
+    bottom = torch.stack(
+        [(person_boxes[:, 0] + person_boxes[:, 2]) / 2, person_boxes[:, 3]], dim=1
+    )
+    ray_cam = ray_directions(bottom[:, None], K)[:, 0]
+    rotation = world_from_camera[:, :3, :3]
+    down = -(rotation[:, 2] * ray_cam).sum(dim=1)  # world z of the ray, negated
+    height = world_from_camera[:, 2, 3]
+    hits = down > MIN_DOWN
+    distance = (height.clamp_min(0.05) / down.clamp_min(MIN_DOWN)).clamp(0.1, 20.0)
+    depth = (distance * ray_cam[:, 2]).clamp_min(0.1)
+    side = crop_boxes[:, 2] - crop_boxes[:, 0]
+    scale = 2 * focal_length(K) / (side.clamp_min(1.0) * depth)
+    zero = torch.zeros_like(depth)
+    numbers = [
+        torch.ones_like(depth),
+        hits.to(depth),
+        torch.where(hits, depth.log(), zero),
+        height,
+        torch.where(hits, scale, zero),
+    ]
+    return torch.cat([torch.stack(numbers, dim=1), rotation[:, 2]], dim=1)
+
+
+def floor_scaled_camera(camera: Tensor, floor: Tensor) -> Tensor:
+    """The regressed crop camera (B, 3) with its scale taken relative to the
+    floor's: ``s * s_floor / 0.9`` where the floor point is known (0.9 is the
+    regressor's mean scale), unchanged elsewhere. The regressor then predicts
+    the root's depth as a ratio to the feet's, near 1 for a standing person."""
+    known = (floor[:, 0] > 0) & (floor[:, 1] > 0)
+    ratio = torch.where(
+        known, floor[:, 4] / CAMERA_INIT[0], torch.ones_like(floor[:, 4])
+    )
+    return torch.cat([camera[:, :1] * ratio[:, None], camera[:, 1:]], dim=1)
 
 
 def crop_to_full_translation(camera: Tensor, crop_boxes: Tensor, K: Tensor) -> Tensor:
@@ -152,6 +216,11 @@ class HumanNet(nn.Module):
                 raise ValueError("object_backbone must be resnet18 or resnet34")
             self.object_pool = nn.AdaptiveAvgPool2d(2)
             self.relation = RelationNet(FEATURE_DIM)
+        self.floor_encoder = None
+        if config.floor_info:
+            self.floor_encoder = nn.Sequential(
+                nn.Linear(FLOOR_INFO_DIM, 256), nn.ReLU(), nn.Linear(256, FEATURE_DIM)
+            )
         state_dim = 6 * pose_joints + shape_dim + 3
         self.regressor = nn.Sequential(
             nn.Linear(FEATURE_DIM + BOX_INFO_DIM + state_dim, config.hidden),
@@ -210,6 +279,7 @@ class HumanNet(nn.Module):
         object_crops: Tensor | None = None,
         object_boxes: Tensor | None = None,
         object_frames: Tensor | None = None,
+        floor: Tensor | None = None,
     ) -> HumanParams:
         """Regress B people.
 
@@ -221,8 +291,14 @@ class HumanNet(nn.Module):
             object_crops: (K, 3, s, s) crops of the frames' objects (relation).
             object_boxes: (K, 4) their image boxes.
             object_frames: (K,) which person's frame each object is in.
+            floor: (B, 8) :func:`person_floor_info` (with ``floor_info``; None
+                is an unknown camera pose).
         """
         x = self.features(crops, crop_boxes, object_crops, object_boxes, object_frames)
+        if self.floor_encoder is not None:
+            if floor is None:
+                floor = x.new_zeros(len(x), FLOOR_INFO_DIM)
+            x = x + self.floor_encoder(floor.to(x))
         x = torch.cat([x, bbox_info(crop_boxes.float(), K.float()).to(x)], dim=1)
         batch = len(x)
         pose = self.mean_pose.expand(batch, -1).to(x)
@@ -234,6 +310,8 @@ class HumanNet(nn.Module):
             shape = shape + self.decoders[1](hidden)
             camera = camera + self.decoders[2](hidden)
         pose, shape, camera = pose.float(), shape.float(), camera.float()
+        if floor is not None and self.floor_encoder is not None:
+            camera = floor_scaled_camera(camera, floor.float())
         return HumanParams(
             pose=rot6d_to_matrix(pose.view(batch, self.pose_joints, 6)),
             shape=self.shape_values(shape),
@@ -281,24 +359,30 @@ def human_net_inputs(
     K: Tensor,
     object_boxes: Tensor | None = None,
     object_frames: Tensor | None = None,
+    world_from_camera: Tensor | None = None,
 ) -> dict:
     """HumanNet's keyword inputs for one person per image (B images, (B, 4)
-    person boxes, (B, 3, 3) intrinsics) and, with ``relation``, the images'
-    object boxes: the one preprocessing path of training, evaluation and
-    inference."""
+    person boxes, (B, 3, 3) intrinsics), with ``relation`` the images' object
+    boxes, with ``floor_info`` the (B, 4, 4) camera poses (None: unknown): the
+    one preprocessing path of training, evaluation and inference."""
     crop_boxes = person_crop_boxes(person_boxes, config.crop_scale)
     frames = torch.arange(len(images), device=images.device)
-    crops = crop_images(images, crop_boxes, frames, config.crop_size)
+    crops = crop_images(images, crop_boxes, frames, config.crop_size, CROP_SAMPLING)
     inputs = {
         "crops": crops.contiguous(memory_format=torch.channels_last),
         "crop_boxes": crop_boxes,
         "K": K,
     }
+    if config.floor_info:
+        pose = None if world_from_camera is None else world_from_camera.float()
+        inputs["floor"] = person_floor_info(
+            person_boxes.float(), crop_boxes.float(), K.float(), pose
+        )
     if config.relation:
         if object_boxes is None or object_frames is None:
             raise ValueError("this HumanNet relates people to objects; pass them")
         object_crops = crop_images(
-            images, object_boxes, object_frames, config.object_crop_size
+            images, object_boxes, object_frames, config.object_crop_size, CROP_SAMPLING
         )
         inputs.update(
             object_crops=object_crops.contiguous(memory_format=torch.channels_last),

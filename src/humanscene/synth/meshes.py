@@ -27,6 +27,14 @@ CLOTHES = [
     (0.35, 0.25, 0.5),
 ]
 
+HAIR = [
+    (0.08, 0.06, 0.05),
+    (0.25, 0.15, 0.08),
+    (0.45, 0.3, 0.15),
+    (0.8, 0.65, 0.4),
+    (0.6, 0.6, 0.6),
+]
+
 
 def furniture_meshes(
     furniture: Furniture, transform: np.ndarray, instance: int
@@ -98,29 +106,30 @@ def room_meshes(room: Room) -> list[RenderMesh]:
 
 
 def person_colors(rng: np.random.Generator) -> dict[str, list[float]]:
-    """Random skin, shirt, trousers and shoe colours."""
+    """Random skin, hair, shirt, trousers and shoe colours."""
 
     def pick(palette) -> list[float]:
         base = np.asarray(palette[rng.integers(len(palette))])
         return np.clip(base * rng.uniform(0.9, 1.1), 0, 1).tolist()
 
     return {"skin": pick(SKIN_TONES), "torso": pick(CLOTHES), "legs": pick(CLOTHES),
-            "feet": pick(CLOTHES[4:6])}  # fmt: skip
+            "feet": pick(CLOTHES[4:6]), "hair": pick(HAIR)}  # fmt: skip
 
 
 def face_groups(
     faces: np.ndarray, groups: dict[str, np.ndarray]
 ) -> dict[str, np.ndarray]:
-    """The body's faces by clothing region (``skin``, ``torso``, ``legs``, ``feet``).
+    """The body's faces by region (``skin``, ``hair``, ``torso``, ``legs``, ``feet``).
 
     Args:
         faces: (F, 3). groups: ``people.vertex_groups`` of the body model.
     """
     label = np.full(faces.max() + 1, "torso", dtype=object)
-    for name in ("legs", "feet", "skin"):
+    names = ("skin", "hair", "torso", "legs", "feet")
+    for name in ("legs", "feet", "skin", "hair"):
         label[groups[name]] = name
     first = label[faces[:, 0]]
-    return {name: faces[first == name] for name in ("skin", "torso", "legs", "feet")}
+    return {name: faces[first == name] for name in names}
 
 
 def person_meshes(

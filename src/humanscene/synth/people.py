@@ -31,6 +31,8 @@ CONTACT_SINK = 0.0005  # metres the contact points sink into their support
 MAX_PENETRATION = 0.01  # metres (issue 3: reject deeper than 1 cm)
 MIN_NON_COLLISION = 0.99
 MIN_IN_VIEW = 0.97  # share of body vertices that must project into the image
+HAIR_NAPE = 0.03  # metres above the head's lowest vertex where hair starts behind
+HAIR_CROWN = 0.05  # metres below the crown where it starts in front (the hairline)
 
 # Interactions, what they need, and their coarse kind (for per-interaction tables).
 INTERACTIONS: dict[str, str] = {
@@ -507,9 +509,11 @@ def vertex_groups(body) -> dict[str, np.ndarray]:
     """anny vertices by body region, from each vertex's dominant skinning bone.
 
     Returns:
-        ``skin`` (head, neck, hands), ``torso`` (trunk and arms), ``legs`` (hips
-        to ankles), ``feet``, ``lower_legs`` (shins and feet) and ``seat``
-        (pelvis, lower spine, thighs: what rests on a seat) index arrays.
+        ``skin`` (head, neck, hands), ``hair`` (the back and top of the head,
+        in the rest pose: a front/back cue, as a face is against hair),
+        ``torso`` (trunk and arms), ``legs`` (hips to ankles), ``feet``,
+        ``lower_legs`` (shins and feet) and ``seat`` (pelvis, lower spine,
+        thighs: what rests on a seat) index arrays.
     """
     model = body.model
     strongest = model.vertex_bone_weights.argmax(1, keepdim=True)
@@ -520,8 +524,14 @@ def vertex_groups(body) -> dict[str, np.ndarray]:
         bones = [i for i, name in enumerate(labels) if name.startswith(prefixes)]
         return np.flatnonzero(np.isin(dominant, bones))
 
+    head = starting("head")
+    rest = model.template_vertices.reshape(-1, 3)[head].numpy()  # z up, facing -y
+    centre, top = rest.mean(0), rest[:, 2].max()
+    behind = (rest[:, 1] > centre[1]) & (rest[:, 2] > rest[:, 2].min() + HAIR_NAPE)
+    hair = head[behind | (rest[:, 2] > top - HAIR_CROWN)]
     return {
         "skin": starting("head", "neck", "eye", "wrist", "finger", "metacarpal"),
+        "hair": hair,
         "torso": starting(
             "root", "spine", "clavicle", "shoulder", "upperarm", "lowerarm"
         ),

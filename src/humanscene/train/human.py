@@ -27,6 +27,7 @@ import torch
 from torch import Tensor
 
 from humanscene.config import HumanNetConfig, HumanTrainConfig, save_config
+from humanscene.constants import INTERACTION_KINDS as KINDS
 from humanscene.errors import InputError
 from humanscene.files import write_atomic
 from humanscene.geometry.transforms import camera_to_world, project
@@ -62,7 +63,6 @@ from humanscene.train.shared import (
 MODEL_FILE = "humannet.pt"
 POSE_COLUMNS = ("mpjpe", "v2v", "pa_mpjpe", "pa_v2v")
 PHYSICAL_COLUMNS = ("non_collision", "contact", "contact_tolerant")
-KINDS = ("stand", "sit", "lie", "touch")
 MIN_DEPTH = 0.1  # metres, for the 2D joint term
 
 
@@ -148,6 +148,7 @@ def human_inputs(net: HumanNet, batch: HumanBatch, person_boxes: Tensor) -> dict
         batch.K,
         objects.boxes2d,
         objects.frames,
+        batch.world_from_camera,
     )
 
 
@@ -200,6 +201,10 @@ class HumanModule(AdversarialModule):
         """The weighted loss for crops around ``person_boxes``; also the
         prediction, its camera-frame vertices and the unweighted terms."""
         inputs = human_inputs(self.net, batch, person_boxes)
+        if self.training and "floor" in inputs and self.config.floor_dropout > 0:
+            draw = torch.rand(len(person_boxes), 1, device=person_boxes.device)
+            keep = draw >= self.config.floor_dropout
+            inputs["floor"] = inputs["floor"] * keep.to(inputs["floor"])
         pred = self.net(**inputs)
         vertices, joints = camera_frame_body(self.body, pred)
         truth = true_params(batch)

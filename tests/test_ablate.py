@@ -1,0 +1,55 @@
+import json
+
+import pytest
+
+from humanscene.ablate import ablation_markdown, summarize_ablation
+from humanscene.cli import main
+
+
+def human_metrics(mpjpe: float) -> dict:
+    return {"mpjpe": mpjpe, "v2v": mpjpe + 10, "pa_mpjpe": 60.0, "pa_v2v": 70.0,
+            "non_collision": 0.9, "contact": 0.7, "epochs_run": 3}  # fmt: skip
+
+
+def test_summary_pairs_seeds_and_says_what_the_discriminator_did():
+    results = {
+        "minutes": 5.0, "seeds": 3, "preset": "light", "overrides": [],
+        "human": {
+            "without gan": [human_metrics(m) for m in (300.0, 310.0, 320.0)],
+            "with gan": [human_metrics(m) for m in (280.0, 291.0, 299.0)],
+        },
+    }  # fmt: skip
+    summary = summarize_ablation(results)
+    row = summary["human"]["without gan"]["mpjpe"]
+    assert row["mean"] == pytest.approx(310.0) and row["std"] == pytest.approx(10.0)
+    effect = summary["human_gan_effect"]["with gan vs without gan"]["mpjpe"]
+    assert effect["values"] == [-20.0, -19.0, -21.0]
+    text = ablation_markdown(summary)
+    assert "310.0 ± 10.0" in text
+    assert "mpjpe -20.0 ± 1.0 (better)" in text  # lower MPJPE is better
+    assert "pa_mpjpe +0.0 ± 0.0 (within the seed spread)" in text
+
+
+def test_ablate_command_trains_evaluates_and_resumes(synth_root, tmp_path, capsys):
+    tiny = ["model.backbone=resnet18", "model.crop_size=64", "model.hidden=64",
+            "model.object_backbone=resnet18", "model.object_crop_size=32",
+            "precision=32", "batch_size=3"]  # fmt: skip
+    args = ["ablate", "--data", str(synth_root), "--out", str(tmp_path / "abl"),
+            "--only", "human", "--seeds", "2", "--budget", "0.01",
+            *(f"--set={s}" for s in tiny)]  # fmt: skip
+    assert main(args) == 0
+    first = json.loads((tmp_path / "abl" / "ablation.json").read_text())
+    assert set(first["human"]) == {"without gan", "with gan"}
+    assert len(first["human"]["with gan"]["mpjpe"]["values"]) == 2
+    assert (tmp_path / "abl/human/with_gan/seed_1/humannet.pt").exists()
+    assert "Table 6" in capsys.readouterr().out
+    assert main(args) == 0  # every run is done: read back, not trained again
+    assert json.loads((tmp_path / "abl" / "ablation.json").read_text()) == first
+    assert "training" not in capsys.readouterr().err
+
+
+def test_ablate_errors(tmp_path, capsys):
+    assert (
+        main(["ablate", "--data", str(tmp_path / "none"), "--out", str(tmp_path)]) != 0
+    )
+    assert "no such dataset folder" in capsys.readouterr().err
