@@ -55,6 +55,24 @@ def ray_directions(uv: Tensor, K: Tensor) -> Tensor:
     return torch.nn.functional.normalize(rays, dim=-1)
 
 
+MIN_DOWN = 0.02  # a ray must point down this much (unit z) to meet the floor
+
+
+def floor_hits(boxes2d: Tensor, K: Tensor, world_from_camera: Tensor):
+    """Where the viewing rays through the middles of boxes' bottom edges meet
+    the floor (z = 0): ``(ray_cam, down, hits, distance)``, each (N, ...): the
+    unit camera-frame ray, its downward world component, whether it points
+    down at least ``MIN_DOWN``, and the distance along it to the floor
+    (clamped to [0.1, 20] m; meaningless where it does not hit)."""
+    bottom = torch.stack([(boxes2d[:, 0] + boxes2d[:, 2]) / 2, boxes2d[:, 3]], dim=1)
+    ray_cam = ray_directions(bottom[:, None], K)[:, 0]
+    down = -(world_from_camera[:, 2, :3] * ray_cam).sum(dim=1)
+    height = world_from_camera[:, 2, 3]
+    hits = down > MIN_DOWN
+    distance = (height.clamp_min(0.05) / down.clamp_min(MIN_DOWN)).clamp(0.1, 20.0)
+    return ray_cam, down, hits, distance
+
+
 def unproject(uv: Tensor, depth: Tensor, K: Tensor) -> Tensor:
     """Pixels (..., N, 2) at z-depths (..., N) to camera-frame points (..., N, 3)."""
     ones = torch.ones_like(uv[..., :1])

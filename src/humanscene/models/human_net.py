@@ -41,14 +41,13 @@ from torch import Tensor, nn
 from humanscene.config import HumanNetConfig
 from humanscene.data.crops import crop_images
 from humanscene.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
-from humanscene.geometry.transforms import ray_directions
+from humanscene.geometry.transforms import floor_hits
 from humanscene.models.backbones import ResNetTrunk
 from humanscene.models.relation import RelationNet
 
 FEATURE_DIM = 2048
 BOX_INFO_DIM = 3
 FLOOR_INFO_DIM = 8
-MIN_DOWN = 0.02  # a ray must point down this much (unit z) to meet the floor
 CROP_SAMPLING = 2  # roi_align samples a side per crop pixel (data/crops.py)
 CAMERA_INIT = (0.9, 0.0, 0.0)
 
@@ -93,15 +92,8 @@ def person_floor_info(
     zeros when the camera pose is unknown (``world_from_camera`` None)."""
     if world_from_camera is None:
         return person_boxes.new_zeros(len(person_boxes), FLOOR_INFO_DIM)
-    bottom = torch.stack(
-        [(person_boxes[:, 0] + person_boxes[:, 2]) / 2, person_boxes[:, 3]], dim=1
-    )
-    ray_cam = ray_directions(bottom[:, None], K)[:, 0]
-    rotation = world_from_camera[:, :3, :3]
-    down = -(rotation[:, 2] * ray_cam).sum(dim=1)  # world z of the ray, negated
-    height = world_from_camera[:, 2, 3]
-    hits = down > MIN_DOWN
-    distance = (height.clamp_min(0.05) / down.clamp_min(MIN_DOWN)).clamp(0.1, 20.0)
+    ray_cam, _, hits, distance = floor_hits(person_boxes, K, world_from_camera)
+    rotation, height = world_from_camera[:, :3, :3], world_from_camera[:, 2, 3]
     depth = (distance * ray_cam[:, 2]).clamp_min(0.1)
     side = crop_boxes[:, 2] - crop_boxes[:, 0]
     scale = 2 * focal_length(K) / (side.clamp_min(1.0) * depth)

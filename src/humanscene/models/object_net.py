@@ -41,6 +41,7 @@ from torch import Tensor, nn
 from humanscene.config import ObjectNetConfig
 from humanscene.constants import OBJECT_CATEGORIES
 from humanscene.data.crops import crop_images, crop_masks
+from humanscene.geometry.transforms import floor_hits
 from humanscene.models.backbones import ResNetTrunk
 from humanscene.models.object_boxes import DISTANCE_BINS, YAW_BINS, BoxParams
 from humanscene.models.relation import RelationNet
@@ -48,7 +49,6 @@ from humanscene.models.relation import RelationNet
 FEATURE_DIM = 2048
 BOX_INFO_DIM = 6
 FLOOR_INFO_DIM = 4
-MIN_DOWN = 0.02  # a ray must point down this much (unit z) to meet the floor
 
 
 def box_info(boxes2d: Tensor, K: Tensor) -> Tensor:
@@ -62,18 +62,10 @@ def box_info(boxes2d: Tensor, K: Tensor) -> Tensor:
 
 def floor_info(boxes2d: Tensor, K: Tensor, world_from_camera: Tensor) -> Tensor:
     """(K, 4) floor information of image boxes (see the module docstring)."""
-    u = (boxes2d[:, 0] + boxes2d[:, 2]) / 2
-    pixels = torch.stack([u, boxes2d[:, 3], torch.ones_like(u)], dim=1)
-    ray_cam = torch.linalg.solve(K, pixels[..., None])
-    ray = nn.functional.normalize(
-        (world_from_camera[:, :3, :3] @ ray_cam)[..., 0], dim=1
-    )
-    height = world_from_camera[:, 2, 3]
-    down = -ray[:, 2]
-    hits = down > MIN_DOWN
-    distance = (height.clamp_min(0.05) / down.clamp_min(MIN_DOWN)).clamp(0.1, 20.0)
+    _, down, hits, distance = floor_hits(boxes2d, K, world_from_camera)
     log_distance = torch.where(hits, distance.log(), torch.zeros_like(distance))
-    return torch.stack([log_distance, hits.to(ray), height, ray[:, 2]], dim=1)
+    height = world_from_camera[:, 2, 3]
+    return torch.stack([log_distance, hits.to(down), height, -down], dim=1)
 
 
 def _head(in_dim: int, out_dim: int, hidden: int, dropout: float) -> nn.Sequential:
