@@ -2,9 +2,12 @@ import pytest
 
 from humanscene.config import (
     DiscriminatorTrainConfig,
+    HumanNetConfig,
     apply_overrides,
     load_config,
     save_config,
+    saved_config,
+    to_dict,
 )
 from humanscene.errors import InputError
 
@@ -54,3 +57,13 @@ def test_presets_apply_the_settings_each_config_has():
     assert apply_preset(HumanTrainConfig(), "paper").model.backbone == "resnet50"
     with pytest.raises(InputError, match="unknown preset"):
         apply_preset(ObjectTrainConfig(), "huge")
+
+
+def test_saved_configs_lacking_newer_settings_keep_their_old_behaviour():
+    """A network's config saved before heading bins and the positive scale
+    existed loads with both off; a full saved config keeps its values."""
+    old = to_dict(HumanNetConfig())
+    del old["heading_bins"], old["positive_scale"]
+    loaded = saved_config(HumanNetConfig, old)
+    assert loaded.heading_bins == 0 and loaded.positive_scale is False
+    assert saved_config(HumanNetConfig, to_dict(HumanNetConfig())) == HumanNetConfig()

@@ -7,6 +7,7 @@ import dataclasses
 import json
 import typing
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 from humanscene.errors import InputError
 
@@ -165,10 +166,20 @@ class HumanNetConfig:
     ResNet-34 features of each element)."""
     object_crop_size: int = 128
     """Side of those object crops (an economy: 128, not ObjectNet's 256)."""
+    SAVED_DEFAULTS: ClassVar[dict] = {"positive_scale": False, "heading_bins": 0}
+    """Values for settings a saved config lacks (saved before they existed):
+    the behaviour those networks were trained with."""
     floor_info: bool = True
     """Give the regressor where the ray through the person box's bottom edge meets
     the floor, the camera height and gravity, from the camera pose when it is
     known (an extension, as ObjectNet's ``floor_info``). False is the paper's."""
+    positive_scale: bool = True
+    """With ``floor_info``, map the regressed crop scale through an exponential
+    so it stays positive (an extension; see models/human_net.py)."""
+    heading_bins: int = 12
+    """Classify the root's heading about the vertical into this many bins, the
+    regressed rotation then refining within a bin (an extension, as ObjectNet's
+    yaw bins); 0 regresses the root rotation alone, as the paper."""
     iterations: int = 3
     """Iterative-regressor steps."""
     hidden: int = 1024
@@ -203,6 +214,8 @@ class HumanTrainConfig:
     lambda_translation: float = 0.0
     """Weight of the camera-frame root-translation term (L1, m): an extension,
     0 in the paper, whose translation comes only from the 2D term."""
+    lambda_heading: float = 0.1
+    """Weight of the cross-entropy of the heading bins (``model.heading_bins``)."""
     lambda_gen: float = 0.1
     """Weight of the non-saturating generator term."""
     lambda_disc: float = 0.1
@@ -270,6 +283,12 @@ def apply_preset(config, name: str):
 
 def to_dict(config) -> dict:
     return dataclasses.asdict(config)
+
+
+def saved_config(cls, data: dict):
+    """A config as saved with a network: settings it lacks take the class's
+    ``SAVED_DEFAULTS`` (the behaviour before they were added), then defaults."""
+    return from_dict(cls, {**getattr(cls, "SAVED_DEFAULTS", {}), **data})
 
 
 def from_dict(cls, data: dict):

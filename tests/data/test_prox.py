@@ -156,3 +156,41 @@ def test_bad_trees_give_clear_errors(tmp_path, prox_root, smplx_body):
             ProxDataset(root, smplx_body)[0]
     finally:
         fit.write_bytes(saved)
+
+
+def test_eval_reads_a_prox_tree_with_an_smplx_human_net(
+    prox_root, fake_smplx_file, tiny_checkpoints, tmp_path, capsys
+):
+    """``humanscene eval`` on a PROX root: its test frame through the
+    Reconstructor with an SMPL-X HumanNet, scored against the PROX fit; an
+    anny HumanNet is refused with the fix named."""
+    from humanscene.cli import main
+    from humanscene.config import HumanNetConfig
+    from humanscene.train.human import build_human_net
+    from humanscene.train.shared import save_weights
+
+    root, _ = prox_root
+    config = HumanNetConfig(
+        body_model="smplx", body_model_path=str(fake_smplx_file),
+        backbone="resnet18", crop_size=64, object_backbone="resnet18",
+        object_crop_size=32, hidden=64,
+    )  # fmt: skip
+    human = build_human_net(config)
+    save_weights(human, config, tmp_path / "humannet.pt")
+    args = ["eval", "--data", str(root), "--split", "test", "--precision", "32",
+            "--object-ckpt", str(tiny_checkpoints / "objectnet.pt")]  # fmt: skip
+    out = tmp_path / "eval"
+    code = main(
+        [*args, "--human-ckpt", str(tmp_path / "humannet.pt"), "--out", str(out)]
+    )
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["frames"] == 1 and metrics["people"] == 1
+    assert metrics["per_category"]["sofa"]["count"] == 1
+    assert 0 <= metrics["iou3d"] <= 1 and metrics["mpjpe"] > 0
+    assert (out / "report.md").exists() and (out / "qualitative.png").exists()
+    anny = tiny_checkpoints / "humannet.pt"
+    capsys.readouterr()
+    refused = main([*args, "--human-ckpt", str(anny), "--out", str(tmp_path / "no")])
+    assert refused != 0
+    assert "SMPL-X" in capsys.readouterr().err and not (tmp_path / "no").exists()

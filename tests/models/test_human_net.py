@@ -2,7 +2,7 @@ import pytest
 import torch
 
 from humanscene.config import HumanNetConfig
-from humanscene.geometry.rotations import rotation_z
+from humanscene.geometry.rotations import rotation_error, rotation_z
 from humanscene.geometry.transforms import project
 from humanscene.models.human_net import (
     CAMERA_FROM_BODY,
@@ -11,8 +11,12 @@ from humanscene.models.human_net import (
     bbox_info,
     camera_frame_body,
     crop_to_full_translation,
+    floor_scaled_camera,
     full_to_crop_camera,
+    headed_roots,
+    heading_targets,
     human_net_inputs,
+    level_frames,
     person_crop_boxes,
     person_floor_info,
     pose_in_camera,
@@ -224,3 +228,81 @@ def test_the_mean_camera_puts_the_root_at_the_feet_depth():
         unknown = net(**human_net_inputs(config, images, box, K))
     assert torch.allclose(known.transl[0, 2], inputs["floor"][0, 2].exp(), rtol=1e-4)
     assert torch.allclose(unknown.camera, torch.tensor([[0.9, 0.0, 0.0]]))
+
+
+def test_level_frame_of_an_upright_person_facing_the_camera():
+    """Level camera, box on the optical axis: the level frame is identity; a
+    camera pitched down: a world-upright person facing the camera along the
+    ray is the level frame, and its heading bin is 0."""
+    centred = person_crop_boxes(torch.tensor([[170.0, 30, 210, 190]]))
+    assert torch.allclose(level_frames(centred, K, None), torch.eye(3)[None], atol=1e-6)
+    pose = tilted_camera(1.4, 20)
+    floor = person_floor_info(centred, centred, K, pose)
+    level = level_frames(centred, K, floor)
+    assert torch.allclose(level @ level.transpose(1, 2), torch.eye(3)[None], atol=1e-6)
+    # facing the camera: the body's facing (-y canonical) points back along the ray
+    ray = torch.tensor([0.0, 0.0, 1.0])  # the crop centre is the principal point
+    up_world = pose[0, :3, :3] @ (
+        CAMERA_FROM_BODY @ level[0] @ torch.tensor([0.0, 0, 1])
+    )
+    facing_cam = CAMERA_FROM_BODY @ level[0] @ torch.tensor([0.0, -1, 0])
+    assert torch.allclose(up_world, torch.tensor([0.0, 0, 1]), atol=1e-6)
+    assert facing_cam @ ray < 0 and abs(facing_cam @ pose[0, 2, :3]) < 1e-6
+    assert heading_targets(level, level, 12).item() == 0
+
+
+def test_heading_bins_round_trip_the_root_rotation():
+    """A root turned by a known heading (and tilted a little) falls in the bin
+    nearest that heading, and the bin plus the residual rotation rebuilds it."""
+    box = person_crop_boxes(torch.tensor([[40.0, 30, 80, 190]])).expand(7, 4)
+    floor = person_floor_info(
+        box, box, K.expand(7, 3, 3), tilted_camera(1.4, 25).expand(7, 4, 4)
+    )
+    level = level_frames(box, K.expand(7, 3, 3), floor)
+    headings = torch.deg2rad(torch.tensor([0.0, 29, 31, 95, 179, -150, -14]))
+    tilt = pose_in_world(
+        torch.eye(3).expand(7, 1, 3, 3), torch.zeros(7, 3), torch.eye(4).expand(7, 4, 4)
+    )[0][:, 0]
+    lean = torch.tensor([[1.0, 0, 0], [0, 0.995, -0.0998], [0, 0.0998, 0.995]])
+    root = level @ rotation_z(headings) @ lean @ tilt
+    bins = heading_targets(root, level, 12)
+    assert bins.tolist() == [0, 1, 1, 3, 6, 7, 0]
+    residual = rotation_z(-bins.float() * torch.pi / 6) @ level.transpose(1, 2) @ root
+    assert torch.allclose(headed_roots(level, bins, 12, residual), root, atol=1e-5)
+
+
+def test_heading_head_builds_the_root_from_the_given_or_the_likeliest_bin():
+    torch.manual_seed(0)
+    config = HumanNetConfig(backbone="resnet18", crop_size=64, relation=False)
+    net = HumanNet(config).eval()
+    images = torch.rand(2, 3, 120, 160)
+    boxes = torch.tensor([[50.0, 10, 90, 110], [20.0, 20, 60, 100]])
+    inputs = human_net_inputs(config, images, boxes, K.expand(2, 3, 3))
+    with torch.no_grad():
+        free = net(**inputs)
+        likeliest = free.heading_logits.argmax(1)
+        same = net(**inputs, heading=likeliest)
+        turned = net(**inputs, heading=(likeliest + 6) % 12)
+    assert free.heading_logits.shape == (2, 12)
+    assert torch.allclose(free.pose, same.pose)
+    # six bins on: the same root turned half a turn about the level vertical
+    level = level_frames(inputs["crop_boxes"], inputs["K"], inputs["floor"])
+    half_turn = level @ rotation_z(torch.tensor(torch.pi)) @ level.transpose(1, 2)
+    assert torch.allclose(half_turn @ free.pose[:, 0], turned.pose[:, 0], atol=1e-5)
+    assert torch.equal(free.pose[:, 1:], turned.pose[:, 1:])
+    with torch.no_grad(), torch.autocast("cpu", torch.bfloat16):
+        mixed = net(**inputs)
+    assert rotation_error(mixed.pose[:, 0]).max() < 1e-5  # composed in float32
+    plain = HumanNet(HumanNetConfig(backbone="resnet18", crop_size=64, relation=False,
+                                    heading_bins=0)).eval()  # fmt: skip
+    assert plain(**inputs).heading_logits is None
+
+
+def test_positive_scale_keeps_the_crop_scale_positive_and_the_mean():
+    camera = torch.tensor([[0.9, 0.1, 0.2], [-3.0, 0.0, 0.0], [0.95, 0, 0]])
+    floor = torch.zeros(3, 8)
+    mapped = floor_scaled_camera(camera, floor, positive=True)
+    assert mapped[0, 0] == pytest.approx(0.9) and mapped[1, 0] > 0
+    assert mapped[2, 0] == pytest.approx(0.95, abs=2e-3)  # slope 1 at the mean
+    assert torch.equal(mapped[:, 1:], camera[:, 1:])
+    assert torch.equal(floor_scaled_camera(camera, floor), camera)

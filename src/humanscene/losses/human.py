@@ -1,13 +1,14 @@
 """HumanNet's loss terms (SPEC §7), unweighted; the trainer applies the paper's
-weights (vertices 1, pose 1, shape 0.1, 2D 5, 3D 5, total x 60), and an
-optional root-translation term (an extension; weight 0 in the paper)."""
+weights (vertices 1, pose 1, shape 0.1, 2D 5, 3D 5, total x 60), and two
+extensions: a root-translation term (weight 0 in the paper) and the heading
+bins' cross-entropy (with ``model.heading_bins``; the paper has no bins)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 from torch import Tensor
-from torch.nn.functional import l1_loss, mse_loss
+from torch.nn.functional import cross_entropy, l1_loss, mse_loss
 
 
 @dataclass
@@ -20,6 +21,7 @@ class HumanLossTerms:
     keypoints2d: Tensor
     joints3d: Tensor
     translation: Tensor
+    heading: Tensor
 
 
 def root_relative(points: Tensor, joints: Tensor) -> Tensor:
@@ -46,6 +48,8 @@ def human_loss_terms(
     gt_keypoints: Tensor,
     pred_root: Tensor,
     gt_root: Tensor,
+    heading_logits: Tensor | None = None,
+    gt_heading: Tensor | None = None,
 ) -> HumanLossTerms:
     """The five terms.
 
@@ -53,8 +57,13 @@ def human_loss_terms(
     (L2); poses as rotation matrices (L2), shapes L1; 2D joints are the full
     perspective projections mapped into the crop's [-1, 1] coordinates (L2);
     the translation term is the L1 distance (m) of the camera-frame root
-    joints ``pred_root``, ``gt_root`` (B, 3).
+    joints ``pred_root``, ``gt_root`` (B, 3); the heading term the
+    cross-entropy of the heading bins' logits (B, bins) against the true bins
+    (B,), zero without them.
     """
+    heading = pred_root.new_zeros(())
+    if heading_logits is not None and gt_heading is not None:
+        heading = cross_entropy(heading_logits.float(), gt_heading)
     return HumanLossTerms(
         vertices=mse_loss(
             root_relative(pred_vertices, pred_joints),
@@ -68,4 +77,5 @@ def human_loss_terms(
             root_relative(gt_joints, gt_joints),
         ),
         translation=l1_loss(pred_root, gt_root),
+        heading=heading,
     )

@@ -20,7 +20,23 @@ regressed crop scale is also taken relative to it
 ratio to the feet's rather than from nothing. On ds500 that point's depth is
 within 0.11 m (median) of the root's for standing and touching people
 (0.2-0.3 m sitting, 1.2 m lying, where the box's bottom is not the feet),
-against a 0.36 m mean root error without it.
+against a 0.36 m mean root error without it. With ``floor_info`` the crop
+scale is also positive by construction, ``s = 0.9 exp((s' - 0.9) / 0.9)`` of
+the regressed ``s'`` (equal to it, with slope 1, at the mean): the linear
+``s`` of CLIFF can cross zero, and did when trained with the paper's losses
+alone (the 2D term rose from 0.04 to 75).
+
+``heading_bins`` (an extension, 12 by default; 0 is the paper's pure 6D
+regression) classifies the root's heading, its turn about the vertical, into
+bins of ``360 / heading_bins`` degrees, as ObjectNet classifies object yaw: a
+regressed rotation hedges between headings a crop cannot tell apart, and
+measured on ds500h the heading error (57 degrees mean) was the largest part of
+MPJPE. The root rotation is ``level @ Rz(bin centre) @ R6D`` with ``level``
+(:func:`level_frames`) the frame of an upright person facing the camera along
+the ray through the crop's centre (upright from the camera pose's gravity
+where it is known, the camera's up otherwise) and ``R6D`` the regressor's
+rotation, left with the heading within half a bin and the tilt. In training the
+true bin is used (:func:`heading_targets`), at inference the most likely one.
 
 Frames: the regressed root rotation is in the *camera-aligned body frame*: the
 body model's canonical frame (z up, facing -y) turned by ``CAMERA_FROM_BODY``
@@ -32,15 +48,17 @@ places the body in the world.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import roma
 import torch
 from torch import Tensor, nn
 
 from humanscene.config import HumanNetConfig
 from humanscene.data.crops import crop_images
-from humanscene.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
+from humanscene.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix, rotation_z
 from humanscene.geometry.transforms import floor_hits
 from humanscene.models.backbones import ResNetTrunk
 from humanscene.models.relation import RelationNet
@@ -108,16 +126,72 @@ def person_floor_info(
     return torch.cat([torch.stack(numbers, dim=1), rotation[:, 2]], dim=1)
 
 
-def floor_scaled_camera(camera: Tensor, floor: Tensor) -> Tensor:
+def floor_scaled_camera(
+    camera: Tensor, floor: Tensor, positive: bool = False
+) -> Tensor:
     """The regressed crop camera (B, 3) with its scale taken relative to the
     floor's: ``s * s_floor / 0.9`` where the floor point is known (0.9 is the
     regressor's mean scale), unchanged elsewhere. The regressor then predicts
-    the root's depth as a ratio to the feet's, near 1 for a standing person."""
+    the root's depth as a ratio to the feet's, near 1 for a standing person.
+    With ``positive``, ``s`` is first mapped to ``0.9 exp((s - 0.9) / 0.9)``."""
+    mean = CAMERA_INIT[0]
+    scale = camera[:, :1]
+    if positive:
+        scale = mean * torch.exp((scale - mean) / mean)
     known = (floor[:, 0] > 0) & (floor[:, 1] > 0)
-    ratio = torch.where(
-        known, floor[:, 4] / CAMERA_INIT[0], torch.ones_like(floor[:, 4])
+    ratio = torch.where(known, floor[:, 4] / mean, torch.ones_like(floor[:, 4]))
+    return torch.cat([scale * ratio[:, None], camera[:, 1:]], dim=1)
+
+
+def _horizontal(vectors: Tensor, up: Tensor) -> Tensor:
+    """Vectors (B, 3) with their component along ``up`` (B, 3) removed."""
+    return vectors - (vectors * up).sum(-1, keepdim=True) * up
+
+
+def level_frames(crop_boxes: Tensor, K: Tensor, floor: Tensor | None) -> Tensor:
+    """(B, 3, 3) root rotations, in the camera-aligned body frame, of upright
+    people facing the camera along the ray through each crop's centre: upright
+    is the world's up where ``floor`` (:func:`person_floor_info`) knows it, the
+    camera's up (-y) elsewhere. The heading bins turn about their vertical."""
+    batch, device = len(crop_boxes), crop_boxes.device
+    crop_boxes, K = crop_boxes.float(), K.float()
+    up = torch.tensor([0.0, -1.0, 0.0], device=device).expand(batch, 3)
+    if floor is not None:
+        up = torch.where(floor[:, :1] > 0, floor[:, 5:8].float(), up)
+    up = torch.nn.functional.normalize(up, dim=-1)
+    centre = (crop_boxes[:, :2] + crop_boxes[:, 2:]) / 2 - K[:, :2, 2]
+    ray = torch.cat(
+        [centre / K[:, [0, 1], [0, 1]], torch.ones(batch, 1, device=device)], dim=1
     )
-    return torch.cat([camera[:, :1] * ratio[:, None], camera[:, 1:]], dim=1)
+    forward = _horizontal(ray, up)
+    image_up = _horizontal(torch.tensor([0.0, -1.0, 0.0], device=device), up)
+    steep = forward.norm(dim=-1, keepdim=True) < 1e-4  # looking straight down
+    forward = torch.nn.functional.normalize(
+        torch.where(steep, image_up, forward), dim=-1
+    )
+    camera_axes = torch.stack(
+        [torch.linalg.cross(forward, up, dim=-1), forward, up], dim=-1
+    )
+    return CAMERA_FROM_BODY.to(camera_axes).T @ camera_axes
+
+
+def heading_centres(bins: Tensor, count: int) -> Tensor:
+    """Heading (rad) of bin indices (B,); bin 0 faces the camera."""
+    return bins.float() * (2 * math.pi / count)
+
+
+def heading_targets(root: Tensor, level: Tensor, count: int) -> Tensor:
+    """The heading bin (B,) of true root rotations (B, 3, 3) (camera-aligned
+    body frame): the twist about the vertical of ``level^T @ root``, rounded to
+    the nearest of ``count`` bin centres."""
+    quaternion = roma.rotmat_to_unitquat(level.transpose(1, 2) @ root)  # x y z w
+    heading = 2 * torch.atan2(quaternion[:, 2], quaternion[:, 3])
+    return torch.round(heading / (2 * math.pi / count)).long() % count
+
+
+def headed_roots(level: Tensor, bins: Tensor, count: int, rotation: Tensor) -> Tensor:
+    """Root rotations ``level @ Rz(bin centre) @ rotation`` (B, 3, 3)."""
+    return level @ rotation_z(heading_centres(bins, count)).to(level) @ rotation
 
 
 def crop_to_full_translation(camera: Tensor, crop_boxes: Tensor, K: Tensor) -> Tensor:
@@ -156,12 +230,14 @@ class HumanParams:
         shape: (B, S) body-model shape parameters.
         camera: (B, 3) crop camera ``(s, tx, ty)``.
         transl: (B, 3) the root's camera-frame position.
+        heading_logits: (B, heading_bins) with ``heading_bins``, else None.
     """
 
     pose: Tensor
     shape: Tensor
     camera: Tensor
     transl: Tensor
+    heading_logits: Tensor | None = None
 
 
 def _pool(trunk: ResNetTrunk) -> nn.Module:
@@ -228,6 +304,9 @@ class HumanNet(nn.Module):
         for decoder in self.decoders:
             nn.init.xavier_uniform_(decoder.weight, gain=0.01)
             nn.init.zeros_(decoder.bias)
+        self.heading = None
+        if config.heading_bins:
+            self.heading = nn.Linear(config.hidden, config.heading_bins)
         mean_pose = matrix_to_rot6d(torch.eye(3).expand(pose_joints, 3, 3))
         self.register_buffer("mean_pose", mean_pose.reshape(-1).clone())
         self.register_buffer("mean_shape", torch.zeros(shape_dim))
@@ -272,6 +351,7 @@ class HumanNet(nn.Module):
         object_boxes: Tensor | None = None,
         object_frames: Tensor | None = None,
         floor: Tensor | None = None,
+        heading: Tensor | None = None,
     ) -> HumanParams:
         """Regress B people.
 
@@ -285,6 +365,8 @@ class HumanNet(nn.Module):
             object_frames: (K,) which person's frame each object is in.
             floor: (B, 8) :func:`person_floor_info` (with ``floor_info``; None
                 is an unknown camera pose).
+            heading: (B,) heading bins to build the root from (training, see
+                :func:`heading_targets`); None takes the most likely ones.
         """
         x = self.features(crops, crop_boxes, object_crops, object_boxes, object_frames)
         if self.floor_encoder is not None:
@@ -303,12 +385,26 @@ class HumanNet(nn.Module):
             camera = camera + self.decoders[2](hidden)
         pose, shape, camera = pose.float(), shape.float(), camera.float()
         if floor is not None and self.floor_encoder is not None:
-            camera = floor_scaled_camera(camera, floor.float())
+            camera = floor_scaled_camera(
+                camera, floor.float(), self.config.positive_scale
+            )
+        rotations = rot6d_to_matrix(pose.view(batch, self.pose_joints, 6))
+        logits = None
+        if self.heading is not None:
+            logits = self.heading(hidden).float()
+            bins = logits.argmax(dim=1) if heading is None else heading
+            with torch.autocast(x.device.type, enabled=False):  # rotations: float32
+                level = level_frames(crop_boxes.float(), K.float(), floor)
+                root = headed_roots(
+                    level, bins, self.config.heading_bins, rotations[:, 0]
+                )
+            rotations = torch.cat([root[:, None], rotations[:, 1:]], dim=1)
         return HumanParams(
-            pose=rot6d_to_matrix(pose.view(batch, self.pose_joints, 6)),
+            pose=rotations,
             shape=self.shape_values(shape),
             camera=camera,
             transl=crop_to_full_translation(camera, crop_boxes.float(), K.float()),
+            heading_logits=logits,
         )
 
 

@@ -6,10 +6,12 @@ regresses pose, shape and crop camera; the body model turns both prediction
 and ground truth into camera-frame vertices and joints for the paper's five
 terms (two extensions, off by default: ``loss_frame="body"`` compares the 3D
 terms in each root's own axes, ``lambda_translation`` weighs an L1 term on
-the root position). With ``gan``, the predicted body's 7 contact-segment boxes (world
-frame, differentiable through the body model and ``segment_box``) join the
-true objects in a fake graph against the real one (true body), both in one
-batch through the discriminator, which is then updated on detached fakes.
+the root position; with ``model.heading_bins`` a cross-entropy term trains the
+heading bins, the root built from the true bin). With ``gan``, the predicted
+body's 7 contact-segment boxes (world frame, differentiable through the body
+model and ``segment_box``) join the true objects in a fake graph against the
+real one (true body), both in one batch through the discriminator, which is
+then updated on detached fakes.
 
 Run folder: ``humannet.pt`` (weights + config; :func:`load_human_net`),
 ``config.json``, ``checkpoints/last.ckpt`` (``--resume``), CSV and TensorBoard
@@ -45,7 +47,9 @@ from humanscene.models.human_net import (
     HumanNet,
     HumanParams,
     camera_frame_body,
+    heading_targets,
     human_net_inputs,
+    level_frames,
     pose_in_camera,
 )
 from humanscene.train.object import ObjectBatch, ObjectFrames
@@ -195,6 +199,7 @@ class HumanModule(AdversarialModule):
             + c.lambda_keypoints2d * terms.keypoints2d
             + c.lambda_joints3d * terms.joints3d
             + c.lambda_translation * terms.translation
+            + c.lambda_heading * terms.heading
         )
 
     def human_loss(self, batch: HumanBatch, person_boxes: Tensor):
@@ -205,9 +210,16 @@ class HumanModule(AdversarialModule):
             draw = torch.rand(len(person_boxes), 1, device=person_boxes.device)
             keep = draw >= self.config.floor_dropout
             inputs["floor"] = inputs["floor"] * keep.to(inputs["floor"])
-        pred = self.net(**inputs)
-        vertices, joints = camera_frame_body(self.body, pred)
         truth = true_params(batch)
+        heading = None
+        if self.net.heading is not None:
+            with torch.autocast(batch.K.device.type, enabled=False):
+                level = level_frames(inputs["crop_boxes"], batch.K, inputs.get("floor"))
+                heading = heading_targets(
+                    truth.pose[:, 0].float(), level, self.net.config.heading_bins
+                )
+        pred = self.net(**inputs, heading=heading)
+        vertices, joints = camera_frame_body(self.body, pred)
         with torch.no_grad():
             gt_vertices, gt_joints = camera_frame_body(self.body, truth)
         crop_boxes = inputs["crop_boxes"].float()
@@ -236,6 +248,8 @@ class HumanModule(AdversarialModule):
             truth.shape,
             gt_keypoints,
             *roots,
+            pred.heading_logits,
+            heading,
         )
         return self.weighted_loss(terms), vertices, terms
 

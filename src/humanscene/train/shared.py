@@ -16,7 +16,7 @@ import torch
 from torch import Tensor
 from torch_geometric.data import Batch
 
-from humanscene.config import from_dict, to_dict
+from humanscene.config import saved_config, to_dict
 from humanscene.constants import CONTACT_SEGMENTS, OBJECT_CATEGORIES
 from humanscene.data.crops import jitter_boxes
 from humanscene.errors import InputError
@@ -246,7 +246,7 @@ def load_weights(path: str | Path, config_cls, build, what: str):
     else:
         data = read_torch_file(path)
     try:
-        net = build(from_dict(config_cls, json.loads(data["config"])))
+        net = build(saved_config(config_cls, json.loads(data["config"])))
         net.load_state_dict(data["state_dict"])
     except (
         KeyError,
