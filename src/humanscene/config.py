@@ -147,8 +147,12 @@ class ObjectTrainConfig:
 
 @dataclass
 class HumanNetConfig:
-    """HumanNet (SPEC §7); the defaults are the paper's configuration."""
+    """HumanNet (SPEC §7); the defaults are the paper's configuration but for
+    two extensions, ``floor_info`` and ``heading_bins`` (off: False and 0)."""
 
+    SAVED_DEFAULTS: ClassVar[dict] = {"positive_scale": False, "heading_bins": 0}
+    """Values for settings a saved config lacks (saved before they existed):
+    the behaviour those networks were trained with."""
     body_model: str = "anny"
     """Body model: "anny" (open, default), "smpl" or "smplx" (need model_path)."""
     body_model_path: str = ""
@@ -166,9 +170,6 @@ class HumanNetConfig:
     ResNet-34 features of each element)."""
     object_crop_size: int = 128
     """Side of those object crops (an economy: 128, not ObjectNet's 256)."""
-    SAVED_DEFAULTS: ClassVar[dict] = {"positive_scale": False, "heading_bins": 0}
-    """Values for settings a saved config lacks (saved before they existed):
-    the behaviour those networks were trained with."""
     floor_info: bool = True
     """Give the regressor where the ray through the person box's bottom edge meets
     the floor, the camera height and gravity, from the camera pose when it is

@@ -51,7 +51,7 @@ def human_loss_terms(
     heading_logits: Tensor | None = None,
     gt_heading: Tensor | None = None,
 ) -> HumanLossTerms:
-    """The five terms.
+    """The terms: the paper's five, then the translation and heading terms.
 
     Vertices and 3D joints are compared root-relative in the camera frame
     (L2); poses as rotation matrices (L2), shapes L1; 2D joints are the full

@@ -4,14 +4,14 @@ Training (a Lightning module with manual optimisation, as ObjectNet's): the
 person box is jittered (scale and translation), cropped square, and HumanNet
 regresses pose, shape and crop camera; the body model turns both prediction
 and ground truth into camera-frame vertices and joints for the paper's five
-terms (two extensions, off by default: ``loss_frame="body"`` compares the 3D
-terms in each root's own axes, ``lambda_translation`` weighs an L1 term on
-the root position; with ``model.heading_bins`` a cross-entropy term trains the
-heading bins, the root built from the true bin). With ``gan``, the predicted
-body's 7 contact-segment boxes (world frame, differentiable through the body
-model and ``segment_box``) join the true objects in a fake graph against the
-real one (true body), both in one batch through the discriminator, which is
-then updated on detached fakes.
+terms, and three extensions: ``loss_frame="body"`` (off by default) compares
+the 3D terms in each root's own axes, ``lambda_translation`` (0 by default)
+weighs an L1 term on the root position, and with ``model.heading_bins`` (on by
+default) a cross-entropy term trains the heading bins, the root built from the
+true bin. With ``gan``, the predicted body's 7 contact-segment boxes (world
+frame, differentiable through the body model and ``segment_box``) join the
+true objects in a fake graph against the real one (true body), both in one
+batch through the discriminator, which is then updated on detached fakes.
 
 Run folder: ``humannet.pt`` (weights + config; :func:`load_human_net`),
 ``config.json``, ``checkpoints/last.ckpt`` (``--resume``), CSV and TensorBoard
