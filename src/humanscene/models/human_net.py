@@ -59,7 +59,7 @@ from torch import Tensor, nn
 from humanscene.config import HumanNetConfig
 from humanscene.data.crops import crop_images
 from humanscene.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix, rotation_z
-from humanscene.geometry.transforms import floor_hits
+from humanscene.geometry.transforms import floor_hits, ray_directions
 from humanscene.models.backbones import ResNetTrunk
 from humanscene.models.relation import RelationNet
 
@@ -159,11 +159,8 @@ def level_frames(crop_boxes: Tensor, K: Tensor, floor: Tensor | None) -> Tensor:
     if floor is not None:
         up = torch.where(floor[:, :1] > 0, floor[:, 5:8].float(), up)
     up = torch.nn.functional.normalize(up, dim=-1)
-    centre = (crop_boxes[:, :2] + crop_boxes[:, 2:]) / 2 - K[:, :2, 2]
-    ray = torch.cat(
-        [centre / K[:, [0, 1], [0, 1]], torch.ones(batch, 1, device=device)], dim=1
-    )
-    forward = _horizontal(ray, up)
+    centre = (crop_boxes[:, :2] + crop_boxes[:, 2:]) / 2
+    forward = _horizontal(ray_directions(centre[:, None], K)[:, 0], up)
     image_up = _horizontal(torch.tensor([0.0, -1.0, 0.0], device=device), up)
     steep = forward.norm(dim=-1, keepdim=True) < 1e-4  # looking straight down
     forward = torch.nn.functional.normalize(
@@ -394,7 +391,7 @@ class HumanNet(nn.Module):
             logits = self.heading(hidden).float()
             bins = logits.argmax(dim=1) if heading is None else heading
             with torch.autocast(x.device.type, enabled=False):  # rotations: float32
-                level = level_frames(crop_boxes.float(), K.float(), floor)
+                level = level_frames(crop_boxes, K, floor)
                 root = headed_roots(
                     level, bins, self.config.heading_bins, rotations[:, 0]
                 )
