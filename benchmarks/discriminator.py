@@ -20,7 +20,7 @@ from humanscene.body import load_body_model
 from humanscene.geometry import Box3D
 from humanscene.graph import build_scene_graphs, degree_histogram, scene_boxes
 from humanscene.losses import discriminator_loss
-from humanscene.models import GraphDiscriminator
+from humanscene.models.discriminator import GraphDiscriminator
 
 
 def median_seconds(fn, repeats: int) -> float:

@@ -17,8 +17,11 @@ import torch
 
 from humanscene.body import load_body_model
 from humanscene.config import HumanTrainConfig, apply_preset
-from humanscene.models.human_net import camera_frame_body, human_net_inputs
-from humanscene.train.human import build_human_net
+from humanscene.models.human_net import (
+    build_human_net,
+    camera_frame_body,
+    human_net_inputs,
+)
 
 
 def main() -> None:
@@ -44,7 +47,7 @@ def main() -> None:
                     torch.no_grad(),
                     torch.autocast("cpu", torch.bfloat16, enabled=precision == "bf16"),
                 ):
-                    inputs = human_net_inputs(config, image, person, K, boxes, frames)
+                    inputs = human_net_inputs(net, image, person, K, boxes, frames)
                     pred = net(**inputs)
                 camera_frame_body(body, pred)
 

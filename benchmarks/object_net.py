@@ -14,9 +14,8 @@ import time
 import torch
 
 from humanscene.config import ObjectTrainConfig, apply_overrides, apply_preset
-from humanscene.data.crops import crop_images, crop_masks
 from humanscene.models.object_boxes import decode_boxes
-from humanscene.models.object_net import ObjectNet
+from humanscene.models.object_net import build_object_net, object_net_inputs
 
 
 def main() -> None:
@@ -38,17 +37,17 @@ def main() -> None:
         config = apply_overrides(
             apply_preset(ObjectTrainConfig(), name), ["model.mask=true"]
         ).model
-        net = ObjectNet(config).eval().to(memory_format=torch.channels_last)
+        net = build_object_net(config).eval().to(memory_format=torch.channels_last)
         for precision in ("float32", "bf16"):
 
-            def frame(config=config, net=net, precision=precision):
+            def frame(net=net, precision=precision):
                 with (
                     torch.no_grad(),
                     torch.autocast("cpu", torch.bfloat16, enabled=precision == "bf16"),
                 ):
-                    crops = crop_images(image, boxes, frames, config.crop_size)
-                    crops = crops.contiguous(memory_format=torch.channels_last)
-                    occlusion = crop_masks(masks, boxes, config.crop_size)
+                    crops, occlusion = object_net_inputs(
+                        net, image, boxes, frames, masks
+                    )
                     out = net(
                         crops, occlusion, boxes, categories, frames, camera_k, pose
                     )

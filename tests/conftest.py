@@ -70,14 +70,16 @@ def tiny_reconstructor(anny_body):
     """A Reconstructor of small untrained networks (fast; not the shipped ones)."""
     from humanscene.config import HumanNetConfig, ObjectNetConfig
     from humanscene.infer import Reconstructor
-    from humanscene.models.human_net import HumanNet
-    from humanscene.models.object_net import ObjectNet
+    from humanscene.models import build_human_net, build_object_net
 
     torch.manual_seed(0)
-    objects = ObjectNet(ObjectNetConfig(backbone="resnet18", crop_size=64, mask=True))
-    human = HumanNet(
+    objects = build_object_net(
+        ObjectNetConfig(backbone="resnet18", crop_size=64, mask=True)
+    )
+    human = build_human_net(
         HumanNetConfig(backbone="resnet18", crop_size=64, object_backbone="resnet18",
-                       object_crop_size=32, hidden=64)
+                       object_crop_size=32, hidden=64),
+        anny_body,
     )  # fmt: skip
     return Reconstructor(objects, human, anny_body)
 
@@ -85,10 +87,10 @@ def tiny_reconstructor(anny_body):
 @pytest.fixture(scope="session")
 def tiny_checkpoints(tiny_reconstructor, tmp_path_factory):
     """A folder with ``objectnet.pt`` and ``humannet.pt`` of the tiny networks."""
-    from humanscene.train.shared import save_weights
+    from humanscene.models import save_network
 
     folder = tmp_path_factory.mktemp("tiny_checkpoints")
     for net, name in ((tiny_reconstructor.object_net, "objectnet.pt"),
                       (tiny_reconstructor.human_net, "humannet.pt")):  # fmt: skip
-        save_weights(net, net.config, folder / name)
+        save_network(net, net.config, folder / name)
     return folder

@@ -25,23 +25,29 @@ def test_summary_pairs_seeds_and_says_what_the_discriminator_did():
     effect = summary["human_gan_effect"]["with gan vs without gan"]["mpjpe"]
     assert effect["values"] == [-20.0, -19.0, -21.0]
     text = ablation_markdown(summary)
-    assert "310.0 ± 10.0" in text
-    assert "mpjpe -20.0 ± 1.0 (better)" in text  # lower MPJPE is better
-    assert "pa_mpjpe +0.0 ± 0.0 (within the seed spread)" in text
+    assert "310.00 ± 10.00" in text
+    assert "mpjpe -20.00 ± 1.00 (better)" in text  # lower MPJPE is better
+    assert "pa_mpjpe +0.00 ± 0.00 (within the seed spread)" in text
+    assert summary["columns"]["human"][0] == "mpjpe" and "object" not in summary
 
 
-def test_ablate_command_trains_evaluates_and_resumes(synth_root, tmp_path, capsys):
+@pytest.mark.parametrize(
+    "seeds", [pytest.param(1, id="tiny"), pytest.param(2, marks=pytest.mark.slow)]
+)
+def test_ablate_command_trains_evaluates_and_resumes(
+    synth_root, tmp_path, capsys, seeds
+):
     tiny = ["model.backbone=resnet18", "model.crop_size=64", "model.hidden=64",
             "model.object_backbone=resnet18", "model.object_crop_size=32",
             "precision=32", "batch_size=3"]  # fmt: skip
     args = ["ablate", "--data", str(synth_root), "--out", str(tmp_path / "abl"),
-            "--only", "human", "--seeds", "2", "--budget", "0.01",
+            "--only", "human", "--seeds", str(seeds), "--budget", "0.01",
             *(f"--set={s}" for s in tiny)]  # fmt: skip
     assert main(args) == 0
     first = json.loads((tmp_path / "abl" / "ablation.json").read_text())
     assert set(first["human"]) == {"without gan", "with gan"}
-    assert len(first["human"]["with gan"]["mpjpe"]["values"]) == 2
-    assert (tmp_path / "abl/human/with_gan/seed_1/humannet.pt").exists()
+    assert len(first["human"]["with gan"]["mpjpe"]["values"]) == seeds
+    assert (tmp_path / f"abl/human/with_gan/seed_{seeds - 1}/humannet.pt").exists()
     assert "Table 6" in capsys.readouterr().out
     assert main(args) == 0  # every run is done: read back, not trained again
     assert json.loads((tmp_path / "abl" / "ablation.json").read_text()) == first

@@ -67,3 +67,24 @@ def test_saved_configs_lacking_newer_settings_keep_their_old_behaviour():
     loaded = saved_config(HumanNetConfig, old)
     assert loaded.heading_bins == 0 and loaded.positive_scale is False
     assert saved_config(HumanNetConfig, to_dict(HumanNetConfig())) == HumanNetConfig()
+
+
+def test_trainers_share_one_base_and_one_name_per_idea(tmp_path):
+    from humanscene.config import (
+        HumanTrainConfig,
+        NetworkTrainConfig,
+        ObjectTrainConfig,
+        TrainConfig,
+    )
+
+    for cls in (ObjectTrainConfig, HumanTrainConfig):
+        assert issubclass(cls, NetworkTrainConfig) and issubclass(cls, TrainConfig)
+    assert issubclass(DiscriminatorTrainConfig, TrainConfig)
+    assert (ObjectTrainConfig().batch_size, HumanTrainConfig().batch_size) == (8, 32)
+    assert (ObjectTrainConfig().loss_scale, HumanTrainConfig().loss_scale) == (100, 60)
+    # a run folder's config.json from before the rename still loads
+    path = tmp_path / "config.json"
+    save_config(ObjectTrainConfig(), path)
+    text = path.read_text().replace('"batch_size": 8', '"frames_per_batch": 5')
+    path.write_text(text)
+    assert load_config(ObjectTrainConfig, path).batch_size == 5

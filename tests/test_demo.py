@@ -31,13 +31,3 @@ def test_demo_reconstructs_an_unseen_room(tmp_path, capsys):
     assert 0 <= row["iou3d"] <= 1 and 0 <= row["non_collision"] <= 1
     assert main(["demo", "--out", str(tmp_path / "none"), "--frames", "0"]) == 2
     assert not (tmp_path / "none").exists()
-
-
-def test_bench_json(capsys):
-    assert main(["bench", "--json", "--frames", "1", "--size", "320x240"]) == 0
-    result = json.loads(capsys.readouterr().out)
-    assert set(result) == {"paper", "light"}
-    for row in result.values():
-        assert 0 < row["median_s"] <= row["p90_s"] + 1e-9
-        assert set(row["stages"]) == {"human", "objects"}
-    assert main(["bench", "--frames", "0"]) == 2

@@ -29,6 +29,9 @@ from humanscene.config import (
 )
 from humanscene.errors import InputError
 from humanscene.files import write_atomic
+from humanscene.metrics.report import ablation_markdown
+from humanscene.train.human import run_train_human
+from humanscene.train.object import run_train_object
 
 OBJECT_VARIANTS = {
     "baseline": ["gan=false", "model.mask=false"],
@@ -61,9 +64,6 @@ def run_ablation(
     log=print,
 ) -> dict:
     """Train and evaluate every variant for every seed; write the tables."""
-    from humanscene.train.human import run_train_human
-    from humanscene.train.object import run_train_object
-
     if minutes <= 0 or seeds < 1:
         raise InputError(
             f"--budget must be > 0 and --seeds >= 1; got {minutes}, {seeds}"
@@ -115,9 +115,11 @@ def _mean_std(values: list[float]) -> dict:
 def summarize_ablation(results: dict) -> dict:
     """Mean and spread per variant and column; the discriminator's paired effect."""
     out = {k: v for k, v in results.items() if k not in ("object", "human")}
+    out["columns"] = {}
     for module, columns in (("object", OBJECT_COLUMNS), ("human", HUMAN_COLUMNS)):
         if module not in results:
             continue
+        out["columns"][module] = list(columns)
         runs = results[module]
         out[module] = {
             name: {c: _mean_std([m[c] for m in metrics]) for c in columns}
@@ -134,50 +136,3 @@ def summarize_ablation(results: dict) -> dict:
                 }
         out[f"{module}_gan_effect"] = effects
     return out
-
-
-def _cell(stat: dict, digits: int) -> str:
-    return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
-
-
-def _verdict(stat: dict, higher_is_better: bool) -> str:
-    mean, spread = stat["mean"], stat["std"]
-    if abs(mean) <= spread:
-        return "within the seed spread"
-    better = (mean > 0) == higher_is_better
-    return "better" if better else "worse"
-
-
-def ablation_markdown(summary: dict) -> str:
-    """Tables 4 and 6 with mean ± standard deviation over seeds."""
-    digits = {"iou3d": 3, "iou_bev": 3, "iou_2d": 3, "center_error": 3,
-              "yaw_error": 1, "mpjpe": 1, "v2v": 1, "pa_mpjpe": 1, "pa_v2v": 1,
-              "non_collision": 3, "contact": 3}  # fmt: skip
-    higher = {"iou3d", "iou_bev", "iou_2d", "non_collision", "contact"}
-    parts = [
-        f"# Ablation: {summary['seeds']} seeds, {summary['minutes']} min per run, "
-        f"preset {summary['preset']}\n",
-        "Mean ± standard deviation over seeds; test rooms, true 2D boxes and masks.\n",
-    ]
-    titles = {"object": "Table 4: object reconstruction",
-              "human": "Table 6: human reconstruction"}  # fmt: skip
-    for module, columns in (("object", OBJECT_COLUMNS), ("human", HUMAN_COLUMNS)):
-        if module not in summary:
-            continue
-        parts.append(f"## {titles[module]}\n")
-        head = ["variant", *columns, "epochs"]
-        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        for name, row in summary[module].items():
-            cells = [_cell(row[c], digits[c]) for c in columns]
-            lines.append(f"| {name} | " + " | ".join(cells)
-                         + f" | {_cell(row['epochs'], 1)} |")  # fmt: skip
-        parts.append("\n".join(lines) + "\n")
-        for pair, effect in summary[f"{module}_gan_effect"].items():
-            said = ", ".join(
-                f"{c} {effect[c]['mean']:+.{digits[c]}f} ± "
-                f"{effect[c]['std']:.{digits[c]}f} "
-                f"({_verdict(effect[c], c in higher)})"
-                for c in columns
-            )
-            parts.append(f"Graph discriminator, {pair} (paired by seed): {said}.\n")
-    return "\n".join(parts)

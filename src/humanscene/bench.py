@@ -17,7 +17,15 @@ import statistics
 import numpy as np
 import torch
 
+from humanscene.body import load_body_model
+from humanscene.config import HumanNetConfig, ObjectNetConfig, apply_preset
+from humanscene.constants import OBJECT_CATEGORIES
+from humanscene.data.crops import box_masks
 from humanscene.data.detections import Detection, Detections
+from humanscene.infer import Reconstructor, default_intrinsics
+from humanscene.models.checkpoints import load_human_net, load_object_net
+from humanscene.models.human_net import build_human_net
+from humanscene.models.object_net import build_object_net
 from humanscene.scene import Camera
 
 CONFIGURATIONS = ("paper", "light")
@@ -26,10 +34,6 @@ CONFIGURATIONS = ("paper", "light")
 def bench_frame(width: int, height: int, objects: int = 8, seed: int = 0):
     """A deterministic noise image, its detections (one person, ``objects``
     furniture boxes with their masks) and a level camera 1.4 m up."""
-    from humanscene.constants import OBJECT_CATEGORIES
-    from humanscene.data.crops import box_masks
-    from humanscene.infer import default_intrinsics
-
     rng = np.random.default_rng(seed)
     image = rng.integers(0, 256, (height, width, 3), dtype=np.uint8)
     corners = rng.uniform(0, 0.8, (objects, 2)) * [width, height]
@@ -53,18 +57,15 @@ def bench_frame(width: int, height: int, objects: int = 8, seed: int = 0):
 
 def reconstructor_for(name: str, precision: str, body):
     """The Reconstructor of a configuration (see the module docstring)."""
-    from humanscene.config import HumanNetConfig, ObjectNetConfig, apply_preset
-    from humanscene.infer import Reconstructor
-    from humanscene.models.object_net import ObjectNet
-    from humanscene.train.human import build_human_net, load_human_net
-    from humanscene.train.object import load_object_net
-
     if name == "light":
         return Reconstructor(load_object_net(), load_human_net(), body, precision)
     object_config = apply_preset(ObjectNetConfig(mask=True), name)
     human_config = apply_preset(HumanNetConfig(), name)
     return Reconstructor(
-        ObjectNet(object_config), build_human_net(human_config, body), body, precision
+        build_object_net(object_config),
+        build_human_net(human_config, body),
+        body,
+        precision,
     )
 
 
@@ -76,8 +77,6 @@ def run_bench(
     precision: str = "bf16",
 ) -> dict:
     """``{config: {"median_s", "p90_s", "stages": {stage: median_s}}}``."""
-    from humanscene.body import load_body_model
-
     body = load_body_model("anny")
     image, detections, camera = bench_frame(width, height)
     out = {}
@@ -96,20 +95,3 @@ def run_bench(
             "stages": {k: statistics.median(v) for k, v in seconds.items()},
         }
     return out
-
-
-def bench_markdown(result: dict, frames: int, size: str, precision: str) -> str:
-    lines = [
-        f"{frames} frames of one person and 8 objects at {size}, {precision}, "
-        f"{torch.get_num_threads()} threads (seconds per frame)",
-        "",
-        "| configuration | median | p90 | human (median) | objects (median) |",
-        "|---|---|---|---|---|",
-    ]
-    for name, row in result.items():
-        stages = row["stages"]
-        lines.append(
-            f"| {name} | {row['median_s']:.3f} | {row['p90_s']:.3f} | "
-            f"{stages.get('human', 0):.3f} | {stages.get('objects', 0):.3f} |"
-        )
-    return "\n".join(lines) + "\n"

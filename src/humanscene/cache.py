@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import platformdirs
+
 CACHE_ENV = "HUMANSCENE_CACHE"
 
 
@@ -17,8 +19,6 @@ def cache_dir() -> Path:
     if env:
         path = Path(env).expanduser()
     else:
-        import platformdirs
-
         path = Path(platformdirs.user_cache_dir("humanscene"))
     path.mkdir(parents=True, exist_ok=True)
     return path

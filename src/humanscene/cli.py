@@ -1,4 +1,8 @@
-"""The ``humanscene`` command: each subcommand parses its flags and calls a function."""
+"""The ``humanscene`` command: each subcommand parses its flags and calls a function.
+
+Only ``argparse`` is imported up front, so ``--help`` and argument errors answer
+at once; each subcommand imports what it needs when it runs.
+"""
 
 from __future__ import annotations
 
@@ -87,46 +91,35 @@ def run_train_command(args: argparse.Namespace) -> int:
     config = apply_overrides(config, args.set)
     progress = sys.stderr.isatty()
     if args.module == "discriminator":
-        from humanscene.train.discriminator import (
-            auc_table_markdown,
-            run_train_discriminator,
-        )
+        from humanscene.metrics.report import auc_markdown
+        from humanscene.train.discriminator import CHECKPOINT, run_train_discriminator
 
         metrics = run_train_discriminator(args.data, args.out, config, progress)
-        print(auc_table_markdown(metrics), end="")
-        print(f"wrote {args.out}/discriminator.pt, metrics.json, auc.md")
+        print(auc_markdown(metrics), end="")
+        print(f"wrote {args.out}/{CHECKPOINT}, metrics.json, auc.md")
         return 0
     if args.module == "object":
-        from humanscene.train.object import (
-            MODEL_FILE,
-            metrics_markdown,
-            run_train_object,
-        )
-
-        run = run_train_object
+        from humanscene.train.object import ObjectModule as module
+        from humanscene.train.object import run_train_object as run
     else:
-        from humanscene.train.human import MODEL_FILE, metrics_markdown, run_train_human
-
-        run = run_train_human
+        from humanscene.train.human import HumanModule as module
+        from humanscene.train.human import run_train_human as run
     metrics = run(args.data, args.out, config, resume=args.resume, progress=progress)
-    print(metrics_markdown(metrics), end="")
-    print(f"wrote {args.out}/{MODEL_FILE}, metrics.json, metrics.md")
+    print(module.markdown(metrics), end="")
+    print(f"wrote {args.out}/{module.MODEL_FILE}, metrics.json, metrics.md")
     return 0
 
 
 def run_eval_command(args: argparse.Namespace) -> int:
     """``humanscene eval [scene|object|human]``: metrics on a split."""
-    import json
-
-    from humanscene.files import write_atomic
-
     if args.module == "scene":
-        from humanscene.evaluate import report_markdown, run_eval
-
         if args.ckpt:
             raise InputError(
                 "eval scene takes --object-ckpt and --human-ckpt, not --ckpt"
             )
+        from humanscene.evaluate import run_eval
+        from humanscene.metrics.report import report_markdown
+
         metrics = run_eval(
             args.data, args.out, args.split, args.object_ckpt, args.human_ckpt,
             args.precision, args.limit, progress=sys.stderr.isatty(),
@@ -136,35 +129,34 @@ def run_eval_command(args: argparse.Namespace) -> int:
         return 0
     if args.object_ckpt or args.human_ckpt:
         raise InputError(f"eval {args.module} takes --ckpt")
+    import json
+
+    from humanscene.data.frames import HumanFrames, ObjectFrames
+    from humanscene.evaluate import evaluate_human_net, evaluate_object_net
+    from humanscene.files import write_atomic
+    from humanscene.metrics.report import (
+        human_metrics_markdown,
+        object_metrics_markdown,
+    )
+    from humanscene.models import load_human_net, load_object_net
+    from humanscene.models.human_net import body_model_for
+
     if args.module == "object":
         from humanscene.body import load_body_model
-        from humanscene.train.object import (
-            ObjectFrames,
-            evaluate_object_net,
-            load_object_net,
-            metrics_markdown,
-        )
 
         net = load_object_net(args.ckpt)
         frames = ObjectFrames(args.data, args.split, load_body_model("anny"))
         metrics = evaluate_object_net(net, frames)
+        text = object_metrics_markdown(metrics)
     else:
-        from humanscene.train.human import (
-            HumanFrames,
-            body_model_for,
-            evaluate_human_net,
-            load_human_net,
-            metrics_markdown,
-        )
-
         net = load_human_net(args.ckpt)
         body = body_model_for(net.config)
-        metrics = evaluate_human_net(
-            net, body, HumanFrames(args.data, args.split, body)
-        )
+        frames = HumanFrames(args.data, args.split, body)
+        metrics = evaluate_human_net(net, body, frames)
+        text = human_metrics_markdown(metrics)
     write_atomic(f"{args.out}/metrics.json", json.dumps(metrics, indent=1))
-    write_atomic(f"{args.out}/metrics.md", metrics_markdown(metrics))
-    print(metrics_markdown(metrics), end="")
+    write_atomic(f"{args.out}/metrics.md", text)
+    print(text, end="")
     return 0
 
 
@@ -204,10 +196,10 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
 
 def run_demo_command(args: argparse.Namespace) -> int:
     """``humanscene demo``: an unseen synthetic room, reconstructed and scored."""
-    from humanscene.demo import run_demo
-
     if args.frames < 1:
         raise InputError(f"--frames must be at least 1; got {args.frames}")
+    from humanscene.demo import run_demo
+
     text = run_demo(
         args.out, args.frames, args.object_ckpt, args.human_ckpt, args.precision
     )
@@ -218,7 +210,8 @@ def run_demo_command(args: argparse.Namespace) -> int:
 
 def run_ablate_command(args: argparse.Namespace) -> int:
     """``humanscene ablate``: Tables 4 and 6 over seeds."""
-    from humanscene.ablate import ablation_markdown, run_ablation
+    from humanscene.ablate import run_ablation
+    from humanscene.metrics.report import ablation_markdown
 
     modules = (args.only,) if args.only else ("object", "human")
     summary = run_ablation(
@@ -233,12 +226,15 @@ def run_ablate_command(args: argparse.Namespace) -> int:
 
 def run_bench_command(args: argparse.Namespace) -> int:
     """``humanscene bench``: seconds per frame, end to end and per stage."""
-    import json
-
-    from humanscene.bench import bench_markdown, run_bench
-
     if args.frames < 1:
         raise InputError(f"--frames must be at least 1; got {args.frames}")
+    import json
+
+    import torch
+
+    from humanscene.bench import run_bench
+    from humanscene.metrics.report import bench_markdown
+
     width, height = args.size
     result = run_bench(
         args.frames, width=width, height=height, precision=args.precision
@@ -247,19 +243,22 @@ def run_bench_command(args: argparse.Namespace) -> int:
         print(json.dumps(result))
     else:
         size = f"{width}x{height}"
-        print(bench_markdown(result, args.frames, size, args.precision), end="")
+        threads = torch.get_num_threads()
+        print(
+            bench_markdown(result, args.frames, size, args.precision, threads), end=""
+        )
     return 0
 
 
 def run_pack_command(args: argparse.Namespace) -> int:
     """``humanscene pack CKPT --out FILE``: a checkpoint in the compact format."""
+    if Path(args.out).suffix != ".safetensors":
+        raise InputError(f"--out {args.out}: name the file NAME.safetensors")
     import json
 
     from humanscene.files import read_torch_file
     from humanscene.weights import save_compact
 
-    if Path(args.out).suffix != ".safetensors":
-        raise InputError(f"--out {args.out}: name the file NAME.safetensors")
     data = read_torch_file(args.ckpt)
     if not isinstance(data, dict) or not {"state_dict", "config"} <= data.keys():
         raise InputError(

@@ -7,14 +7,16 @@ import dataclasses
 import json
 import typing
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import ClassVar
 
 from humanscene.errors import InputError
+from humanscene.files import write_atomic
 
 
 @dataclass
 class GraphConfig:
-    """How scenes become graphs (SPEC §4)."""
+    """How scenes become graphs (docs/spec.md §4)."""
 
     center: bool = True
     """Subtract the mean of all the scene's corners from the node features."""
@@ -26,7 +28,7 @@ class GraphConfig:
 
 @dataclass
 class DiscriminatorConfig:
-    """The PNA graph discriminator (SPEC §5)."""
+    """The PNA graph discriminator (docs/spec.md §5)."""
 
     hidden: int = 75
     """Width of every PNAConv layer."""
@@ -50,7 +52,8 @@ class DiscriminatorConfig:
 
 @dataclass
 class ObjectNetConfig:
-    """ObjectNet (SPEC §6); the defaults are the paper's configuration."""
+    """ObjectNet (docs/spec.md §6): the paper's network, with two extensions on
+    by default (``box_info``, ``floor_info``; False for the paper's)."""
 
     backbone: str = "resnet34"
     """Image trunk: "resnet34" (paper) or "resnet18" (light)."""
@@ -62,8 +65,8 @@ class ObjectNetConfig:
     """Add RelationNet features over the frame's objects."""
     box_info: bool = True
     """Give the heads the 2D box's place and size in the full image, divided by the
-    focal length (CLIFF's box information; an extension: SPEC's ODN sees crops
-    only, which carry no absolute scale). False is the paper's network."""
+    focal length (CLIFF's box information; an extension: the paper's network
+    sees crops only, which carry no absolute scale). False is the paper's."""
     floor_info: bool = True
     """Also give them where the viewing ray through the box's bottom edge meets the
     floor (z = 0), from the camera pose (an extension: furniture stands on the
@@ -75,10 +78,24 @@ class ObjectNetConfig:
 
 
 @dataclass
-class DiscriminatorTrainConfig:
-    """The standalone plausibility check (``humanscene train discriminator``)."""
+class TrainConfig:
+    """What every trainer takes: data as graphs, passes, batches, rate, seed."""
 
     graph: GraphConfig = field(default_factory=GraphConfig)
+    epochs: int = 10
+    """Passes over the training frames."""
+    batch_size: int = 32
+    """Frames per batch."""
+    lr: float = 1e-4
+    """Adam learning rate."""
+    seed: int = 0
+    """Random seed (initialisation, order, augmentation)."""
+
+
+@dataclass
+class DiscriminatorTrainConfig(TrainConfig):
+    """The standalone plausibility check (``humanscene train discriminator``)."""
+
     model: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
     epochs: int = 60
     """Passes over the training frames (each frame once real, once corrupted)."""
@@ -88,25 +105,57 @@ class DiscriminatorTrainConfig:
     """Adam learning rate."""
     weight_decay: float = 0.0
     """Adam weight decay."""
-    seed: int = 0
-    """Random seed (corruptions, initialisation, order)."""
     augment: bool = True
     """Move each training scene rigidly at random (turn about z, slide on the floor)."""
     eval_copies: int = 4
     """Corrupted copies of each test frame per corruption kind and magnitude."""
     compile: bool = True
-    """torch.compile the discriminator: about 40 s once, then about 2x faster steps."""
+    """torch.compile the discriminator: about 40 s once, then faster steps."""
 
 
 @dataclass
-class ObjectTrainConfig:
-    """ObjectNet training (``humanscene train object``); weights from the paper."""
+class NetworkTrainConfig(TrainConfig):
+    """What the ObjectNet and HumanNet trainers share (one recipe,
+    :mod:`humanscene.train.recipe`): the optional graph discriminator, the
+    adversarial weights, the schedule, the time budget and the augmentation."""
 
-    model: ObjectNetConfig = field(default_factory=ObjectNetConfig)
-    graph: GraphConfig = field(default_factory=GraphConfig)
     discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
     gan: bool = False
-    """Train the graph discriminator alongside (fake: predicted objects, true human)."""
+    """Train the graph discriminator alongside (fake: the network's prediction
+    with the true rest of the scene)."""
+    lambda_gen: float = 0.1
+    """Weight of the non-saturating generator term."""
+    lambda_disc: float = 0.1
+    """Weight of the discriminator loss."""
+    loss_scale: float = 1.0
+    """The total loss is scaled by this (the paper: 100 objects, 60 human)."""
+    disc_lr: float = 1e-4
+    """Adam learning rate of the discriminator."""
+    schedule: str = "constant"
+    """Learning-rate schedule: "constant" (paper) or "cosine" (to 0 over the run)."""
+    warmup_steps: int = 0
+    """Linear learning-rate warm-up over this many steps first (0: none)."""
+    minutes: float = 0.0
+    """Stop training after this many minutes (0: no limit); for equal budgets."""
+    augment_scale: float = 0.1
+    """Training boxes are rescaled by up to this share."""
+    augment_shift: float = 0.1
+    """Training boxes move by up to this share of their size."""
+    precision: str = "bf16-mixed"
+    """Lightning precision: "bf16-mixed" (fast on CPUs with AMX and on GPUs) or "32"."""
+
+
+@dataclass
+class ObjectTrainConfig(NetworkTrainConfig):
+    """ObjectNet training (``humanscene train object``); weights from the paper."""
+
+    RENAMED: ClassVar[dict] = {"frames_per_batch": "batch_size"}
+    """Settings saved under an earlier name."""
+    model: ObjectNetConfig = field(default_factory=ObjectNetConfig)
+    batch_size: int = 8
+    """Frames per batch (all their objects go in together)."""
+    loss_scale: float = 100.0
+    """The total object loss is scaled by this (paper)."""
     lambda_size: float = 1.0
     """Weight of the size term."""
     lambda_ori: float = 1.0
@@ -115,40 +164,13 @@ class ObjectTrainConfig:
     """Weight of the centroid terms (distance bin + residual, 2D offset)."""
     residual_ratio: float = 10.0
     """Factor on the bin-residual terms (Total3D's cls_reg_ratio)."""
-    lambda_gen: float = 0.1
-    """Weight of the non-saturating generator term."""
-    lambda_disc: float = 0.1
-    """Weight of the discriminator loss."""
-    loss_scale: float = 100.0
-    """The total object loss is scaled by this (paper)."""
-    lr: float = 1e-4
-    """Adam learning rate of ObjectNet (paper)."""
-    disc_lr: float = 1e-4
-    """Adam learning rate of the discriminator."""
-    schedule: str = "constant"
-    """Learning-rate schedule: "constant" (paper) or "cosine" (to 0 over the run)."""
-    warmup_steps: int = 0
-    """Linear learning-rate warm-up over this many steps first (0: none)."""
-    epochs: int = 10
-    """Passes over the training frames."""
-    frames_per_batch: int = 8
-    """Frames per batch (all their objects go in together)."""
-    minutes: float = 0.0
-    """Stop training after this many minutes (0: no limit); for equal budgets."""
-    augment_scale: float = 0.1
-    """Crop boxes are rescaled by up to this share in training."""
-    augment_shift: float = 0.1
-    """Crop boxes move by up to this share of their size in training."""
-    precision: str = "bf16-mixed"
-    """Lightning precision: "bf16-mixed" (fast on CPUs with AMX and on GPUs) or "32"."""
-    seed: int = 0
-    """Random seed."""
 
 
 @dataclass
 class HumanNetConfig:
-    """HumanNet (SPEC §7); the defaults are the paper's configuration but for
-    two extensions, ``floor_info`` and ``heading_bins`` (off: False and 0)."""
+    """HumanNet (docs/spec.md §7): the paper's network, with three extensions on
+    by default (``floor_info``, ``positive_scale``, ``heading_bins``; False, False
+    and 0 for the paper's)."""
 
     SAVED_DEFAULTS: ClassVar[dict] = {"positive_scale": False, "heading_bins": 0}
     """Values for settings a saved config lacks (saved before they existed):
@@ -176,7 +198,7 @@ class HumanNetConfig:
     known (an extension, as ObjectNet's ``floor_info``). False is the paper's."""
     positive_scale: bool = True
     """With ``floor_info``, map the regressed crop scale through an exponential
-    so it stays positive (an extension; see models/human_net.py)."""
+    so it stays positive (an extension; see :mod:`humanscene.models.human_net`)."""
     heading_bins: int = 12
     """Classify the root's heading about the vertical into this many bins, the
     regressed rotation then refining within a bin (an extension, as ObjectNet's
@@ -190,14 +212,17 @@ class HumanNetConfig:
 
 
 @dataclass
-class HumanTrainConfig:
+class HumanTrainConfig(NetworkTrainConfig):
     """HumanNet training (``humanscene train human``); weights from the paper."""
 
     model: HumanNetConfig = field(default_factory=HumanNetConfig)
-    graph: GraphConfig = field(default_factory=GraphConfig)
-    discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
-    gan: bool = False
-    """Train the graph discriminator alongside (fake: predicted body, true objects)."""
+    loss_scale: float = 60.0
+    """The total human loss is scaled by this (paper)."""
+    lr: float = 1e-4
+    """Adam learning rate of HumanNet: the paper's 1e-3 throws the crop camera off
+    when training from scratch (docs/results.md)."""
+    augment_shift: float = 0.05
+    """Person boxes move by up to this share of their size in training."""
     lambda_vertices: float = 1.0
     """Weight of the vertex term."""
     lambda_pose: float = 1.0
@@ -217,39 +242,9 @@ class HumanTrainConfig:
     0 in the paper, whose translation comes only from the 2D term."""
     lambda_heading: float = 0.1
     """Weight of the cross-entropy of the heading bins (``model.heading_bins``)."""
-    lambda_gen: float = 0.1
-    """Weight of the non-saturating generator term."""
-    lambda_disc: float = 0.1
-    """Weight of the discriminator loss."""
-    loss_scale: float = 60.0
-    """The total human loss is scaled by this (paper)."""
-    lr: float = 1e-4
-    """Adam learning rate of HumanNet. SPEC gives the paper's 1e-3; trained from
-    scratch, one Adam step at 1e-3 threw the crop camera off (the 2D term rose
-    from 0.04 to 1,750) where 1e-4 descends smoothly, so 1e-4 is the default."""
-    disc_lr: float = 1e-4
-    """Adam learning rate of the discriminator."""
-    schedule: str = "constant"
-    """Learning-rate schedule: "constant" (paper) or "cosine" (to 0 over the run)."""
-    warmup_steps: int = 0
-    """Linear learning-rate warm-up over this many steps first (0: none)."""
-    epochs: int = 10
-    """Passes over the training frames."""
-    batch_size: int = 32
-    """Frames (people) per batch."""
-    minutes: float = 0.0
-    """Stop training after this many minutes (0: no limit); for equal budgets."""
-    augment_scale: float = 0.1
-    """Person boxes are rescaled by up to this share in training."""
-    augment_shift: float = 0.05
-    """Person boxes move by up to this share of their size in training."""
     floor_dropout: float = 0.2
     """With ``model.floor_info``, this share of training people get no floor
     information (as with an unknown camera), so the network copes without."""
-    precision: str = "bf16-mixed"
-    """Lightning precision: "bf16-mixed" or "32"."""
-    seed: int = 0
-    """Random seed."""
 
 
 PRESETS = {
@@ -294,6 +289,8 @@ def saved_config(cls, data: dict):
 
 def from_dict(cls, data: dict):
     """A config from a dict, nested configs included; unknown keys are errors."""
+    renamed = getattr(cls, "RENAMED", {})
+    data = {renamed.get(key, key): value for key, value in data.items()}
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = set(data) - names
@@ -333,8 +330,7 @@ def apply_overrides(config, overrides: list[str]):
 
 
 def save_config(config, path) -> None:
-    from humanscene.files import write_atomic
-
+    """Write a config as JSON, with its type (read back by :func:`load_config`)."""
     write_atomic(
         path, json.dumps({"type": type(config).__name__, **to_dict(config)}, indent=1)
     )
@@ -342,8 +338,6 @@ def save_config(config, path) -> None:
 
 def load_config(cls, path):
     """Read a config saved by :func:`save_config`, checking its type."""
-    from pathlib import Path
-
     path = Path(path)
     try:
         data = json.loads(path.read_text())

@@ -48,6 +48,28 @@ SMPL_PARENTS += (9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21)
 INTERACTION_KINDS: tuple[str, ...] = ("stand", "sit", "lie", "touch")
 """The coarse interaction kinds of the per-interaction tables."""
 
+INTERACTIONS: dict[str, str] = {
+    "stand": "stand",
+    "walk": "stand",
+    "sit_chair": "sit",
+    "sit_sofa": "sit",
+    "sit_bed": "sit",
+    "lie_bed": "lie",
+    "lie_sofa": "lie",
+    "touch_table": "touch",
+    "lean_table": "touch",
+}
+"""The interaction labels of the synthetic people and their coarse kind."""
+
+
+def interaction_kind(label: str | None) -> str:
+    """The coarse kind of an interaction label (``INTERACTIONS``): a known
+    label's kind, any other label itself, ``"other"`` when there is none."""
+    if label is None:
+        return "other"
+    return INTERACTIONS.get(label, label)
+
+
 # Contact metric tolerance (SPEC §9): a vertex within 2 cm of the scene touches it.
 CONTACT_TOLERANCE_M = 0.02
 

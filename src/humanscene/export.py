@@ -9,16 +9,19 @@ import io
 from pathlib import Path
 
 import numpy as np
+import trimesh
+from PIL import Image
 
 from humanscene.files import write_atomic
+from humanscene.render import Renderer, View
+from humanscene.render.views import overlay, scene_meshes, top_side_views
 from humanscene.scene import Scene
 
 FLOOR_MARGIN = 0.5  # metres of floor around the meshes in scene.glb
 
 
 def png_bytes(image: np.ndarray) -> bytes:
-    from PIL import Image
-
+    """An image (H, W, 3) uint8 as PNG bytes."""
     buffer = io.BytesIO()
     Image.fromarray(image).save(buffer, format="PNG")
     return buffer.getvalue()
@@ -27,8 +30,6 @@ def png_bytes(image: np.ndarray) -> bytes:
 def glb_bytes(meshes) -> bytes:
     """A binary glTF of render meshes (their colours as vertex colours) and a
     floor under them (z = 0)."""
-    import trimesh
-
     scene = trimesh.Scene()
     for i, mesh in enumerate(meshes):
         colour = np.append(np.clip(mesh.color, 0, 1) * 255, 255).astype(np.uint8)
@@ -64,9 +65,6 @@ def export_scene(
     Returns:
         The written paths.
     """
-    from humanscene.render import Renderer, View
-    from humanscene.render.views import overlay, scene_meshes, top_side_views
-
     out = Path(out)
     meshes = scene_meshes(scene, body)
     files = {

@@ -6,6 +6,10 @@ import os
 import tempfile
 from pathlib import Path
 
+import torch
+
+from humanscene.errors import InputError
+
 
 def write_atomic(path: str | os.PathLike, data: bytes | str) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder.
@@ -38,10 +42,6 @@ def umask() -> int:
 def read_torch_file(path: str | os.PathLike, what: str = "checkpoint"):
     """A torch file loaded on the CPU with ``weights_only`` (no code runs); a
     missing or foreign file is one InputError naming it as a ``what``."""
-    import torch
-
-    from humanscene.errors import InputError
-
     path = Path(path)
     try:
         return torch.load(path, map_location="cpu", weights_only=True)

@@ -3,7 +3,8 @@
 Per frame: HumanNet regresses the person in the camera frame (its relation
 feature reads the object boxes); the camera's pose is the given one, or, when
 no camera is given, estimated from that body (gravity = the body's up, the
-floor under its lowest vertex; focal length from the image size, SPEC §7);
+floor under its lowest vertex; focal length from the image size, docs/spec.md
+§7);
 ObjectNet then turns every object crop (one batch) into a world box, and each
 box gets its category's template mesh stretched to fill it (parametric parts,
 kept in ``SceneObject.params``). Preprocessing is the training code's
@@ -19,17 +20,21 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from humanscene.body import BodyModel
 from humanscene.data.crops import box_masks, image_tensor, occlusion_masks
-from humanscene.data.detections import Detections, clip_box
+from humanscene.data.detections import Detections, category_ids, clip_box
 from humanscene.errors import InputError
+from humanscene.furniture import template_furniture
+from humanscene.models.checkpoints import load_human_net, load_object_net
 from humanscene.models.human_net import (
     CAMERA_FROM_BODY,
     HumanNet,
+    body_model_for,
     camera_frame_body,
     human_net_inputs,
     pose_in_world,
 )
-from humanscene.models.object_boxes import category_ids, decode_boxes
+from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
 from humanscene.scene import Camera, Human, Scene, SceneObject
 
@@ -70,7 +75,11 @@ class Reconstructor:
     """
 
     def __init__(
-        self, object_net: ObjectNet, human_net: HumanNet, body, precision="bf16"
+        self,
+        object_net: ObjectNet,
+        human_net: HumanNet,
+        body: BodyModel,
+        precision: str = "bf16",
     ) -> None:
         if precision not in ("bf16", "32"):
             raise InputError(f"precision must be 'bf16' or '32'; got {precision!r}")
@@ -89,9 +98,6 @@ class Reconstructor:
     ) -> Reconstructor:
         """A Reconstructor from ``objectnet.pt`` and ``humannet.pt`` files (or
         packed ``.safetensors``); the shipped weights where one is None."""
-        from humanscene.train.human import body_model_for, load_human_net
-        from humanscene.train.object import load_object_net
-
         human = load_human_net(human_ckpt)
         return cls(load_object_net(object_ckpt), human, body_model_for(human.config),
                    precision)  # fmt: skip
@@ -148,14 +154,14 @@ class Reconstructor:
             t0 = time.perf_counter()
             with self._autocast():
                 inputs = human_net_inputs(
-                    self.human_net.config, images, person.box2d[None], K[None],
+                    self.human_net, images, person.box2d[None], K[None],
                     boxes2d, frames,
                     None if world_from_camera is None else world_from_camera[None],
                 )  # fmt: skip
                 pred = self.human_net(**inputs)
             vertices_cam, _ = camera_frame_body(self.body, pred)
             stages["human"] = time.perf_counter() - t0
-            if world_from_camera is None and self.human_net.config.floor_info:
+            if world_from_camera is None and self.human_net.floor_encoder is not None:
                 meta["person_floor"] = (
                     "camera pose unknown: the body was placed without floor information"
                 )
@@ -201,8 +207,6 @@ class Reconstructor:
         )
 
     def _objects(self, images, objects, boxes2d, frames, person, K, world_from_camera):
-        from humanscene.synth.furniture import template_furniture
-
         height, width = images.shape[-2:]
         masks = torch.stack(
             [
@@ -225,7 +229,7 @@ class Reconstructor:
         poses = world_from_camera.expand(count, 4, 4)
         with self._autocast():
             crops, occlusion = object_net_inputs(
-                self.object_net.config, images, boxes2d, frames, masks
+                self.object_net, images, boxes2d, frames, masks
             )
             pred = self.object_net(
                 crops, occlusion, boxes2d, categories, frames, intrinsics, poses

@@ -4,7 +4,6 @@ import pytest
 import torch
 
 from humanscene.body import BodyModel
-from humanscene.body.anny_body import anny_model_data_path
 from humanscene.constants import SMPL_JOINT_NAMES
 from humanscene.geometry import rotation_x, rotation_z
 
@@ -108,9 +107,3 @@ def test_gradients_reach_pose_and_shape(anny_body):
 def test_rejects_a_wrong_pose_shape(anny_body):
     with pytest.raises(ValueError, match=r"\(B, 24, 3, 3\)"):
         anny_body(torch.eye(3).repeat(1, 22, 1, 1), torch.rand(1, 6), torch.zeros(1, 3))
-
-
-def test_cache_folder_follows_the_environment(monkeypatch, tmp_path):
-    monkeypatch.setenv("HUMANSCENE_CACHE", str(tmp_path / "cache"))
-    assert anny_model_data_path().parent == tmp_path / "cache"
-    assert (tmp_path / "cache").is_dir()

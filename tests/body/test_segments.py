@@ -6,7 +6,7 @@ import torch
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from humanscene.body.segments import derive_anny_segments
+from humanscene.body.segments import person_segment_boxes, segment_boxes
 from humanscene.constants import CONTACT_SEGMENTS, SMPL_JOINT_NAMES
 from humanscene.geometry import rotation_x, segment_box
 
@@ -91,13 +91,32 @@ def test_segment_boxes_are_small_and_differentiable(anny_body):
     assert torch.isfinite(pose.grad).all() and pose.grad.abs().sum() > 0
 
 
-def test_shipped_segments_match_their_derivation(anny_body):
-    derived = derive_anny_segments(anny_body.model)
-    for name in CONTACT_SEGMENTS:
-        assert np.array_equal(derived[name], anny_body.segments[name].numpy()), name
-
-
 @pytest.mark.parametrize("name", CONTACT_SEGMENTS)
 def test_segments_are_sorted_unique(anny_body, name):
     indices = anny_body.segments[name]
     assert torch.equal(indices, indices.unique())
+
+
+def test_segment_boxes_of_a_batch_follow_the_segment_order(anny_body):
+    pose = torch.stack([torch.eye(3).repeat(24, 1, 1), sitting_pose()[0]])
+    vertices = anny_body(pose, torch.full((2, 6), 0.5), torch.zeros(2, 3)).vertices
+    boxes = segment_boxes(vertices, anny_body.segments)
+    assert boxes.batch_shape == (2, len(CONTACT_SEGMENTS))
+    for k, name in enumerate(CONTACT_SEGMENTS):
+        one = segment_box(vertices[1, anny_body.segments[name]])
+        assert torch.allclose(boxes[1, k].center, one.center, atol=1e-6)
+    soles = boxes.center[0, :2, 2]  # standing: the soles are the lowest segments
+    assert (soles < boxes.center[0, 2:, 2].min()).all()
+
+
+def test_person_segment_boxes_of_scenes(synth_root, anny_body):
+    from humanscene.data.synth import SynthDataset
+
+    data = SynthDataset(synth_root, "all")
+    scenes = [data.scene(i) for i in range(3)]
+    boxes = person_segment_boxes(scenes, anny_body, batch_size=2)
+    assert len(boxes) == 3 and boxes[0].batch_shape == (len(CONTACT_SEGMENTS),)
+    human = scenes[2].humans[0]
+    vertices = anny_body(human.pose[None], human.shape[None], human.transl[None])
+    again = segment_boxes(vertices.vertices[0], anny_body.segments)
+    assert torch.allclose(boxes[2].center, again.center, atol=1e-5)

@@ -64,3 +64,30 @@ def test_missing_and_corrupt_files(tmp_path):
     (tmp_path / "bad.json").write_text("{not json")
     with pytest.raises(InputError, match="not valid JSON"):
         Detections.load(tmp_path / "bad.json", 60, 40)
+
+
+def test_category_ids_follow_the_category_list():
+    from humanscene.constants import OBJECT_CATEGORIES
+    from humanscene.data.detections import category_ids
+
+    assert category_ids(["sofa", "chair", "shelf"]).tolist() == [
+        OBJECT_CATEGORIES.index(c) for c in ("sofa", "chair", "shelf")
+    ]
+    with pytest.raises(ValueError, match="lamp"):
+        category_ids(["chair", "lamp"])
+
+
+def test_true_detections_of_a_scene_take_its_masks(synth_root):
+    from humanscene.data.synth import SynthDataset
+
+    sample = SynthDataset(synth_root, "all")[0]
+    scene, count = sample.scene, len(sample.scene.objects)
+    detections = Detections.from_scene(scene, sample.amodal, sample.visible)
+    assert [d.category for d in detections.objects] == [
+        o.category for o in scene.objects
+    ]
+    assert torch.equal(detections.objects[1].mask, sample.amodal[1])
+    assert torch.equal(detections.people[0].mask, sample.visible[count])
+    assert torch.equal(detections.people[0].box2d, scene.humans[0].box2d)
+    boxes_only = Detections.from_scene(scene)
+    assert all(d.mask is None for d in boxes_only.objects + boxes_only.people)

@@ -166,8 +166,7 @@ def test_eval_reads_a_prox_tree_with_an_smplx_human_net(
     anny HumanNet is refused with the fix named."""
     from humanscene.cli import main
     from humanscene.config import HumanNetConfig
-    from humanscene.train.human import build_human_net
-    from humanscene.train.shared import save_weights
+    from humanscene.models import build_human_net, save_network
 
     root, _ = prox_root
     config = HumanNetConfig(
@@ -176,7 +175,7 @@ def test_eval_reads_a_prox_tree_with_an_smplx_human_net(
         object_crop_size=32, hidden=64,
     )  # fmt: skip
     human = build_human_net(config)
-    save_weights(human, config, tmp_path / "humannet.pt")
+    save_network(human, config, tmp_path / "humannet.pt")
     args = ["eval", "--data", str(root), "--split", "test", "--precision", "32",
             "--object-ckpt", str(tiny_checkpoints / "objectnet.pt")]  # fmt: skip
     out = tmp_path / "eval"

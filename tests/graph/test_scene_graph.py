@@ -4,18 +4,18 @@ import pytest
 import torch
 from torch_geometric.data import Batch
 
-from humanscene.constants import NODE_TYPES
+from humanscene.constants import CONTACT_SEGMENTS, NODE_TYPES
 from humanscene.geometry import Box3D
 from humanscene.graph import (
     build_scene_graph,
     build_scene_graphs,
     complete_edges,
     degree_histogram,
+    frame_graphs,
     graph_from_scene,
+    node_dim,
     node_type_ids,
-    scene_boxes,
 )
-from humanscene.models import GraphDiscriminator
 
 
 def two_boxes() -> Box3D:
@@ -56,70 +56,6 @@ def test_uncentred_features_are_the_raw_corners():
     assert torch.allclose(graph.x[1, :3], torch.tensor([2.0, 1.0, 1.0]), atol=1e-6)
 
 
-def test_node_permutation_permutes_the_graph(rng):
-    boxes = Box3D.from_yaw(
-        torch.randn(6, 3, generator=rng),
-        torch.rand(6, 3, generator=rng) + 0.2,
-        torch.randn(6, generator=rng),
-    )
-    order = torch.randperm(6, generator=rng)
-    graph, permuted = build_scene_graph(boxes), build_scene_graph(boxes[order])
-    assert torch.allclose(permuted.x, graph.x[order])
-    edges = {
-        tuple(e): a
-        for e, a in zip(graph.edge_index.T.tolist(), graph.edge_attr, strict=True)
-    }
-    for (s, t), attr in zip(
-        permuted.edge_index.T.tolist(), permuted.edge_attr, strict=True
-    ):
-        assert torch.allclose(attr, edges[(int(order[s]), int(order[t]))])
-    model = GraphDiscriminator(degree_histogram([graph])).eval()
-    assert torch.allclose(
-        model(Batch.from_data_list([graph])),
-        model(Batch.from_data_list([permuted])),
-        atol=1e-4,
-    )
-
-
-def test_gradients_reach_body_vertices_and_box_yaw(anny_body):
-    pose = torch.eye(3).repeat(1, 24, 1, 1).requires_grad_()
-    vertices = anny_body(
-        pose, torch.full((1, 6), 0.5), torch.tensor([[0.0, 0.0, 0.9]])
-    ).vertices[0]
-    yaw = torch.tensor([0.3, -1.0], requires_grad=True)
-    objects = Box3D.from_yaw(
-        torch.tensor([[1.0, 0, 0.4], [0, 1.5, 0.45]]),
-        torch.tensor([[0.5, 0.5, 0.8], [1.2, 0.8, 0.9]]),
-        yaw,
-    )
-    boxes = scene_boxes(objects, vertices, anny_body.segments)
-    assert boxes.batch_shape == (9,)
-    graph = build_scene_graph(boxes)
-    model = GraphDiscriminator(degree_histogram([graph])).eval()
-    model(Batch.from_data_list([graph])).sum().backward()
-    for tensor in (pose, yaw):
-        assert torch.isfinite(tensor.grad).all() and tensor.grad.abs().sum() > 0
-
-
-def test_batches_of_scenes_of_different_sizes(rng):
-    graphs = [
-        build_scene_graph(
-            Box3D.from_yaw(
-                torch.randn(p, 3, generator=rng),
-                torch.rand(p, 3, generator=rng) + 0.2,
-                torch.randn(p, generator=rng),
-            )
-        )
-        for p in (8, 13, 10)
-    ]
-    batch = Batch.from_data_list(graphs)
-    assert batch.edge_attr.shape == (8 * 7 + 13 * 12 + 10 * 9, 172)
-    model = GraphDiscriminator(degree_histogram(graphs)).eval()
-    together = model(batch)
-    alone = torch.cat([model(Batch.from_data_list([g])) for g in graphs])
-    assert together.shape == (3,) and torch.allclose(together, alone, atol=1e-4)
-
-
 def test_fast_batched_build_matches_one_by_one(rng):
     boxes = Box3D.from_yaw(
         torch.randn(5, 13, 3, generator=rng),
@@ -157,3 +93,29 @@ def test_graph_from_a_dataset_scene(synth_root, anny_body):
     graph = graph_from_scene(scene, anny_body, node_type=True)
     assert graph.num_nodes == len(scene.objects) + 7
     assert graph.x.shape[1] == 24 + len(NODE_TYPES)
+
+
+def test_frame_graphs_split_a_batch_by_frame(rng):
+    objects = Box3D.from_yaw(
+        torch.randn(5, 3, generator=rng),
+        torch.rand(5, 3, generator=rng) + 0.2,
+        torch.randn(5, generator=rng),
+    )
+    human = Box3D.from_yaw(
+        torch.randn(2, 7, 3, generator=rng),
+        torch.rand(2, 7, 3, generator=rng) + 0.1,
+        torch.randn(2, 7, generator=rng),
+    )
+    frames = torch.tensor([0, 0, 1, 1, 1])
+    categories = torch.tensor([0, 1, 2, 3, 4])
+    graphs = frame_graphs(objects, frames, categories, human, node_type=True)
+    assert [g.num_nodes for g in graphs] == [2 + 7, 3 + 7]
+    alone = build_scene_graph(
+        Box3D.cat([objects[2:], human[1]]),
+        node_type_ids(["table", "desk", "bed", *CONTACT_SEGMENTS]),
+    )
+    assert torch.allclose(graphs[1].x, alone.x) and graphs[1].x.shape[1] == node_dim(
+        True
+    )
+    assert torch.allclose(graphs[1].edge_attr, alone.edge_attr)
+    assert node_dim() == 24

@@ -2,6 +2,7 @@ import pytest
 import torch
 
 from humanscene.config import HumanNetConfig
+from humanscene.geometry.boxes2d import box_centre, box_size
 from humanscene.geometry.rotations import rotation_error, rotation_z
 from humanscene.geometry.transforms import project
 from humanscene.models.human_net import (
@@ -9,10 +10,10 @@ from humanscene.models.human_net import (
     HumanNet,
     HumanParams,
     bbox_info,
+    build_human_net,
     camera_frame_body,
     crop_to_full_translation,
     floor_scaled_camera,
-    full_to_crop_camera,
     headed_roots,
     heading_targets,
     human_net_inputs,
@@ -24,6 +25,12 @@ from humanscene.models.human_net import (
 )
 
 K = torch.tensor([[[300.0, 0, 190], [0, 300, 110], [0, 0, 1]]])
+
+
+def small_net(**settings) -> HumanNet:
+    """A small untrained HumanNet for anny, without relation unless asked."""
+    settings = {"backbone": "resnet18", "crop_size": 64, "relation": False, **settings}
+    return HumanNet(**settings).eval()
 
 
 def test_camera_from_body_is_a_rotation_taking_up_to_image_up():
@@ -45,7 +52,10 @@ def test_crop_camera_gives_back_the_translation_and_its_projection(anny_body):
     pixels = project(vertices, K)[0]
     box = torch.cat([pixels.amin(0), pixels.amax(0)])[None]
     crop = person_crop_boxes(box)
-    camera = full_to_crop_camera(transl, crop, K)
+    side = box_size(crop)[:, :1]
+    scale = 2 * 300.0 / (side * transl[:, 2:])  # f = 300
+    shift = transl[:, :2] - 2 * (box_centre(crop) - K[:, :2, 2]) / (side * scale)
+    camera = torch.cat([scale, shift], dim=1)
     assert torch.allclose(crop_to_full_translation(camera, crop, K), transl, atol=1e-5)
     root_pixel = project(transl[:, None], K)[0, 0]
     centre = (crop[0, :2] + crop[0, 2:]) / 2
@@ -95,11 +105,7 @@ def test_camera_frame_body_matches_the_world_body(anny_body, rng):
 
 @pytest.mark.parametrize("relation", [False, True])
 def test_human_net_outputs(relation, rng):
-    config = HumanNetConfig(
-        backbone="resnet18", crop_size=64, object_backbone="resnet18",
-        object_crop_size=32, relation=relation,
-    )  # fmt: skip
-    net = HumanNet(config).eval()
+    net = small_net(object_backbone="resnet18", object_crop_size=32, relation=relation)
     crops = torch.randn(2, 3, 64, 64, generator=rng)
     boxes = torch.tensor([[10.0, 10, 110, 110], [50.0, 20, 150, 120]])
     objects = {
@@ -127,7 +133,6 @@ def test_human_net_outputs(relation, rng):
 
 def test_human_net_takes_its_sizes_from_the_body_model(fake_smplx_file, rng):
     from humanscene.body import load_body_model
-    from humanscene.train.human import build_human_net
 
     body = load_body_model("smplx", model_path=fake_smplx_file)
     config = HumanNetConfig(backbone="resnet18", crop_size=64, relation=False)
@@ -182,30 +187,27 @@ def test_floor_info_switch_and_unknown_pose():
     and None (an unknown pose) is the all-zero input; without it the inputs
     carry no floor numbers."""
     torch.manual_seed(0)
-    config = HumanNetConfig(backbone="resnet18", crop_size=64, relation=False)
-    net = HumanNet(config).eval()
+    net = small_net()
     images = torch.rand(1, 3, 120, 160)
     box = torch.tensor([[50.0, 10, 90, 110]])
     with torch.no_grad():
         low = net(
             **human_net_inputs(
-                config, images, box, K, world_from_camera=tilted_camera(1.0)
+                net, images, box, K, world_from_camera=tilted_camera(1.0)
             )
         )
         high = net(
             **human_net_inputs(
-                config, images, box, K, world_from_camera=tilted_camera(2.5)
+                net, images, box, K, world_from_camera=tilted_camera(2.5)
             )
         )
-        unknown = net(**human_net_inputs(config, images, box, K))
+        unknown = net(**human_net_inputs(net, images, box, K))
         zeros = net(
-            **{**human_net_inputs(config, images, box, K), "floor": torch.zeros(1, 8)}
+            **{**human_net_inputs(net, images, box, K), "floor": torch.zeros(1, 8)}
         )
     assert not torch.allclose(low.camera, high.camera)
     assert torch.equal(unknown.camera, zeros.camera)
-    plain = HumanNetConfig(
-        backbone="resnet18", crop_size=64, relation=False, floor_info=False
-    )
+    plain = small_net(floor_info=False)
     assert "floor" not in human_net_inputs(
         plain, images, box, K, world_from_camera=tilted_camera()
     )
@@ -215,17 +217,16 @@ def test_the_mean_camera_puts_the_root_at_the_feet_depth():
     """With the floor known, the regressor's mean crop camera means 'the root is
     as deep as the floor point under the box'; unknown, it is the plain mean."""
     torch.manual_seed(0)
-    config = HumanNetConfig(backbone="resnet18", crop_size=64, relation=False)
-    net = HumanNet(config).eval()
+    net = small_net()
     for decoder in net.decoders:
         torch.nn.init.zeros_(decoder.weight)
     images = torch.rand(1, 3, 240, 320)
     box = torch.tensor([[140.0, 60, 180, 200]])
     pose = tilted_camera(1.4, 15)
     with torch.no_grad():
-        inputs = human_net_inputs(config, images, box, K, world_from_camera=pose)
+        inputs = human_net_inputs(net, images, box, K, world_from_camera=pose)
         known = net(**inputs)
-        unknown = net(**human_net_inputs(config, images, box, K))
+        unknown = net(**human_net_inputs(net, images, box, K))
     assert torch.allclose(known.transl[0, 2], inputs["floor"][0, 2].exp(), rtol=1e-4)
     assert torch.allclose(unknown.camera, torch.tensor([[0.9, 0.0, 0.0]]))
 
@@ -273,11 +274,10 @@ def test_heading_bins_round_trip_the_root_rotation():
 
 def test_heading_head_builds_the_root_from_the_given_or_the_likeliest_bin():
     torch.manual_seed(0)
-    config = HumanNetConfig(backbone="resnet18", crop_size=64, relation=False)
-    net = HumanNet(config).eval()
+    net = small_net()
     images = torch.rand(2, 3, 120, 160)
     boxes = torch.tensor([[50.0, 10, 90, 110], [20.0, 20, 60, 100]])
-    inputs = human_net_inputs(config, images, boxes, K.expand(2, 3, 3))
+    inputs = human_net_inputs(net, images, boxes, K.expand(2, 3, 3))
     with torch.no_grad():
         free = net(**inputs)
         likeliest = free.heading_logits.argmax(1)
@@ -293,8 +293,7 @@ def test_heading_head_builds_the_root_from_the_given_or_the_likeliest_bin():
     with torch.no_grad(), torch.autocast("cpu", torch.bfloat16):
         mixed = net(**inputs)
     assert rotation_error(mixed.pose[:, 0]).max() < 1e-5  # composed in float32
-    plain = HumanNet(HumanNetConfig(backbone="resnet18", crop_size=64, relation=False,
-                                    heading_bins=0)).eval()  # fmt: skip
+    plain = small_net(heading_bins=0)
     assert plain(**inputs).heading_logits is None
 
 
@@ -306,3 +305,17 @@ def test_positive_scale_keeps_the_crop_scale_positive_and_the_mean():
     assert mapped[2, 0] == pytest.approx(0.95, abs=2e-3)  # slope 1 at the mean
     assert torch.equal(mapped[:, 1:], camera[:, 1:])
     assert torch.equal(floor_scaled_camera(camera, floor), camera)
+
+
+def test_build_human_net_passes_every_setting(anny_body):
+    config = HumanNetConfig(
+        backbone="resnet18", crop_size=96, crop_scale=1.3, object_backbone="resnet18",
+        object_crop_size=48, floor_info=False, heading_bins=8, iterations=2,
+        hidden=32, dropout=0.1,
+    )  # fmt: skip
+    net = build_human_net(config, anny_body)
+    assert net.config is config and (net.crop_size, net.crop_scale) == (96, 1.3)
+    assert net.object_crop_size == 48 and net.floor_encoder is None
+    assert net.heading.out_features == 8 and net.iterations == 2
+    assert net.regressor[0].out_features == 32 and net.regressor[2].p == 0.1
+    assert net.shape_range == (0.0, 1.0) and net.pose_joints == 24

@@ -4,11 +4,11 @@ import pytest
 import torch
 
 from humanscene import Scene
+from humanscene.data.detections import category_ids
 from humanscene.geometry import iou_3d
 from humanscene.models.object_boxes import (
     YAW_BIN_WIDTH,
     camera_heading,
-    category_ids,
     decode_boxes,
     encode_boxes,
 )

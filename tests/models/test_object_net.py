@@ -2,13 +2,15 @@ import math
 
 import pytest
 import torch
-import torchvision
 
 from humanscene.config import ObjectNetConfig
-from humanscene.errors import InputError
-from humanscene.models.backbones import ResNetTrunk
-from humanscene.models.object_net import ObjectNet, box_info, floor_info
-from humanscene.models.relation import RelationNet, box_relations, sinusoid_encoding
+from humanscene.models.object_net import (
+    ObjectNet,
+    box_info,
+    build_object_net,
+    floor_info,
+    object_net_inputs,
+)
 
 
 def boxes(k, rng):
@@ -17,42 +19,9 @@ def boxes(k, rng):
     return out
 
 
-def test_box_relations_hand_computed():
-    b = torch.tensor([[0.0, 0, 10, 20], [10.0, 0, 30, 20]])
-    rel = box_relations(b)
-    # from box 0 to box 1: centre moves 15 px = 1.5 widths of box 0; twice as wide
-    assert torch.allclose(
-        rel[0, 1], torch.tensor([1.5, 0.0, torch.log(torch.tensor(2.0)), 0.0])
-    )
-    assert torch.allclose(rel[1, 1], torch.zeros(4))
-    enc = sinusoid_encoding(torch.zeros(2, 4))
-    assert enc.shape == (2, 64) and torch.allclose(
-        enc.view(2, 4, 16)[..., 8:], torch.ones(2, 4, 8)
-    )
-
-
-def test_relations_stay_within_a_frame(rng):
-    net = RelationNet(256, heads=16, key_dim=8).eval()
-    features = torch.randn(5, 256, generator=rng)
-    b = boxes(5, rng)
-    groups = torch.tensor([0, 0, 0, 1, 1])
-    out = net(features, b, groups)
-    changed = features.clone()
-    changed[4] += 1.0  # an object of frame 1
-    again = net(changed, b, groups)
-    assert torch.allclose(out[:3], again[:3], atol=1e-6) and not torch.allclose(
-        out[3:], again[3:]
-    )
-    order = torch.tensor([2, 0, 1, 4, 3])
-    assert torch.allclose(
-        net(features[order], b[order], groups[order]), out[order], atol=1e-5
-    )
-
-
 @pytest.mark.parametrize("mask", [False, True])
 def test_object_net_outputs_and_switches(mask, rng):
-    config = ObjectNetConfig(backbone="resnet18", crop_size=64, mask=mask)
-    net = ObjectNet(config).eval()
+    net = ObjectNet(backbone="resnet18", crop_size=64, mask=mask).eval()
     assert (net.mask_encoder is not None) == mask
     k = 4
     crops = torch.randn(k, 3, 64, 64, generator=rng)
@@ -79,12 +48,7 @@ def test_object_net_outputs_and_switches(mask, rng):
                 intrinsics(k),
                 poses(k),
             )
-    assert (
-        ObjectNet(
-            ObjectNetConfig(backbone="resnet18", crop_size=64, relation=False)
-        ).relation
-        is None
-    )
+    assert ObjectNet(backbone="resnet18", crop_size=64, relation=False).relation is None
 
 
 def intrinsics(k: int) -> torch.Tensor:
@@ -119,10 +83,9 @@ def test_box_info_values():
 def test_box_info_switch(use_info, rng):
     """With box information, where the box lies changes the output for the same
     crop; without it (and without relations) it cannot."""
-    config = ObjectNetConfig(
+    net = ObjectNet(
         backbone="resnet18", crop_size=64, relation=False, box_info=use_info
-    )
-    net = ObjectNet(config).eval()
+    ).eval()
     crops = torch.randn(1, 3, 64, 64, generator=rng)
     args = torch.tensor([0]), torch.zeros(1, dtype=torch.long)
 
@@ -136,18 +99,27 @@ def test_box_info_switch(use_info, rng):
             net(crops, None, torch.tensor([[100.0, 60, 220, 200]]), *args)
 
 
-def test_backbone_loads_local_weights_and_names_bad_files(tmp_path):
-    reference = torchvision.models.resnet18(weights=None)
-    torch.save(reference.state_dict(), tmp_path / "r18.pth")
-    trunk = ResNetTrunk("resnet18", tmp_path / "r18.pth")
-    assert torch.equal(trunk.stem[0].weight, reference.conv1.weight)
-    torch.save(
-        torchvision.models.resnet34(weights=None).state_dict(), tmp_path / "r34.pth"
+def test_build_object_net_and_its_inputs(rng):
+    config = ObjectNetConfig(
+        backbone="resnet18", crop_size=48, mask=True, floor_info=False, head_hidden=16
     )
-    with pytest.raises(InputError, match="does not fit"):
-        ResNetTrunk("resnet18", tmp_path / "r34.pth")
-    (tmp_path / "junk.pth").write_bytes(b"junk")
-    with pytest.raises(InputError, match="not a readable weights file"):
-        ResNetTrunk("resnet18", tmp_path / "junk.pth")
-    with pytest.raises(InputError, match="backbone must be one of"):
-        ResNetTrunk("vgg16")
+    net = build_object_net(config)
+    assert net.config is config and net.crop_size == 48 and not net.floor_info
+    assert net.size_head[0].out_features == 16
+    assert net.box_encoder[0].in_features == 6  # box information, no floor numbers
+    images = torch.rand(2, 3, 120, 160, generator=rng)
+    boxes2d = torch.tensor([[10.0, 10, 60, 80], [30.0, 40, 150, 110]])
+    occlusion = torch.zeros(2, 120, 160, dtype=torch.bool)
+    occlusion[0, 10:80, 10:35] = True  # the left half of the first box
+    crops, masks = object_net_inputs(
+        net, images, boxes2d, torch.tensor([0, 1]), occlusion
+    )
+    assert crops.shape == (2, 3, 48, 48) and masks.shape == (2, 1, 48, 48)
+    assert masks[0, 0, :, :20].mean() > 0.9 and masks[0, 0, :, 28:].max() < 0.1
+    assert masks[1].max() == 0
+    with pytest.raises(ValueError, match="occlusion masks"):
+        object_net_inputs(net, images, boxes2d, torch.tensor([0, 1]), None)
+    plain = ObjectNet(backbone="resnet18", crop_size=48)
+    assert (
+        object_net_inputs(plain, images, boxes2d, torch.tensor([0, 1]), None)[1] is None
+    )

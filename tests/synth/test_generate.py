@@ -11,9 +11,10 @@ from humanscene.body import load_body_model
 from humanscene.cli import main
 from humanscene.data import SynthDataset
 from humanscene.errors import InputError
+from humanscene.furniture import Furniture
 from humanscene.geometry.boxes import Box3D
 from humanscene.metrics import CollisionScene, contact, non_collision
-from humanscene.synth.furniture import Furniture, Placed
+from humanscene.synth.furniture import Placed
 from humanscene.synth.generate import SynthConfig, run_synth, splits
 
 

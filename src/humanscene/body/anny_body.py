@@ -10,29 +10,21 @@ SMPL joint bends: the SMPL foot joint turns the five first toe bones (its
 position is the middle toe's), the SMPL hand joint the four first finger bones
 of the fingers (position: the middle finger's; the thumb stays at rest).
 
-anny's first model build takes about a minute and writes 0.8 GB; we build once
-into a temporary folder and keep only the compact float32 model data (about
-25 MB) in the humanscene cache folder, so later loads take well under a second.
+anny's model data is built once per machine (:mod:`humanscene.body.anny_data`).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import logging
 import os
 import sys
-import tempfile
-from pathlib import Path
 
 import torch
 from torch import Tensor, nn
 
+from humanscene.body.anny_data import anny_model
 from humanscene.body.base import BodyOutput
 from humanscene.body.segments import load_segments
-from humanscene.cache import cache_dir
 from humanscene.constants import SMPL_JOINT_NAMES
-
-logger = logging.getLogger(__name__)
 
 # SMPL joint -> the anny bones its rotation drives; the first bone's head is
 # the joint's position.
@@ -92,57 +84,6 @@ def _quiet_warp() -> None:
         os.close(saved)
 
 
-def anny_model_data_path() -> Path:
-    import anny
-
-    return cache_dir() / f"anny-{anny.__version__}-compact-float32.safetensors"
-
-
-def load_anny_model_data():
-    """anny's compact model data in float32, built once and cached.
-
-    Returns:
-        ``anny.models.model_data.ModelData``.
-    """
-    from anny.models.model_data import ModelData
-
-    path = anny_model_data_path()
-    if path.exists():
-        try:
-            return ModelData.load_safetensors(path)
-        except Exception as error:  # corrupt or from another anny data version
-            logger.warning("rebuilding the anny cache %s (%s)", path, error)
-    return _build_anny_model_data(path)
-
-
-def _build_anny_model_data(path: Path):
-    import anny
-    from anny.paths import get_anny_cache_path, set_anny_cache_path
-
-    logger.warning("building the anny body model once (about a minute): %s", path)
-    previous = get_anny_cache_path()
-    with tempfile.TemporaryDirectory(dir=path.parent, prefix=".anny-build-") as tmp:
-        set_anny_cache_path(tmp)
-        try:
-            model = anny.Anny(phenotypes="default", pose_parameterization="local-ref")
-        finally:
-            set_anny_cache_path(previous)
-        data = model.to_model_data()
-        data = dataclasses.replace(
-            data,
-            **{
-                f.name: value.float()
-                for f in dataclasses.fields(data)
-                if isinstance(value := getattr(data, f.name), Tensor)
-                and value.is_floating_point()
-            },
-        )
-        staged = Path(tmp) / path.name
-        data.save_safetensors(staged)
-        staged.replace(path)
-    return data
-
-
 class AnnyBody(nn.Module):
     """anny behind the :class:`BodyModel` protocol.
 
@@ -157,17 +98,8 @@ class AnnyBody(nn.Module):
 
     def __init__(self, skinning: str | None = None) -> None:
         super().__init__()
-        import anny
-
         _quiet_warp()
-        data = load_anny_model_data()
-        self.model = anny.Anny.from_model_data(
-            data,
-            skinning_method=skinning,
-            pose_parameterization="local-ref",
-            bone_orientation="cached",
-            root_identity_orientation=False,
-        )
+        self.model = anny_model(skinning)
         if tuple(self.model.phenotype_labels) != ANNY_PHENOTYPES:
             raise RuntimeError(
                 f"unexpected anny phenotypes {self.model.phenotype_labels}"

@@ -1,40 +1,29 @@
-"""The 7 PROX contact segments as vertex lists, shipped as package data.
+"""The 7 PROX contact segments (docs/spec.md §3) as vertex lists shipped as
+package data, and the boxes of those segments on posed bodies.
 
-PROX ships them for SMPL-X (``body_segments/*.json``). For anny they are derived
-once (SPEC §3) from the rest mesh at the average phenotype, which stands upright
-facing -y with the root at the origin:
-
-- ``L_Leg``/``R_Leg`` (foot soles): foot-labelled vertices whose normal points
-  down, within 2 cm of the foot's lowest point;
-- ``L_Hand``/``R_Hand``: the hand-labelled vertices;
-- ``gluteus``: back-facing vertices driven mostly by the pelvis, spine05 or
-  upperleg01 bones, between the upper thigh and the lower back;
-- ``back``: back-facing vertices driven by spine04..01, between the arms;
-- ``thighs``: back-facing vertices driven by upperleg01/02, above the knees and
-  below the gluteus.
-
-Each side of each segment keeps its largest connected piece of the mesh.
-Regenerate the shipped file with ``python -m humanscene.body.segments``.
+PROX ships the segments for SMPL-X (``body_segments/*.json``); anny's are
+derived once from its rest mesh (:mod:`humanscene.body.derive_segments`).
 """
 
 from __future__ import annotations
 
 import json
 from importlib import resources
-from pathlib import Path
 
-import numpy as np
 import torch
 from torch import Tensor
 
 from humanscene.constants import CONTACT_SEGMENTS
+from humanscene.geometry.boxes import Box3D, segment_box
 
-_DATA = "data/{model}_segments.json"
+SEGMENTS_FILE = "data/{model}_segments.json"
 
 
 def load_segments(model: str, num_vertices: int) -> dict[str, Tensor]:
     """The shipped contact segments of a body model, as int64 index tensors."""
-    text = resources.files("humanscene.body").joinpath(_DATA.format(model=model))
+    text = resources.files("humanscene.body").joinpath(
+        SEGMENTS_FILE.format(model=model)
+    )
     data = json.loads(text.read_text())
     if data["num_vertices"] != num_vertices:
         raise RuntimeError(
@@ -44,113 +33,40 @@ def load_segments(model: str, num_vertices: int) -> dict[str, Tensor]:
     return {name: torch.tensor(data["segments"][name]) for name in CONTACT_SEGMENTS}
 
 
-def _largest_component(selected: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """The largest edge-connected piece of a vertex selection (bool mask)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+def segment_boxes(
+    vertices: Tensor, segments: dict[str, Tensor], method: str = "plane"
+) -> Box3D:
+    """The boxes of the 7 contact segments of bodies.
 
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    edges = edges[selected[edges].all(axis=1)]
-    n = len(selected)
-    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), (n, n))
-    _, component = connected_components(graph, directed=False)
-    sizes = np.bincount(component[selected], minlength=component.max() + 1)
-    return selected & (component == sizes.argmax())
-
-
-def derive_anny_segments(anny_model) -> dict[str, np.ndarray]:
-    """Derive the contact segments from an ``anny.Anny`` model (see module doc).
+    Args:
+        vertices: (..., V, 3) body vertices, world frame.
+        segments: the body model's ``segments``.
+        method: ``"plane"`` (paper) or ``"pca"``, see ``segment_box``.
 
     Returns:
-        Segment name -> sorted vertex indices.
+        Box3D of batch shape (..., 7), in ``CONTACT_SEGMENTS`` order.
     """
-    import trimesh
-    from anny.face_segmentation import get_face_segmentation_mask
-
-    with torch.no_grad():
-        vertices = anny_model(None, None)["vertices"][0].double().cpu().numpy()
-    faces = anny_model.faces.cpu().numpy()
-    normals = trimesh.Trimesh(vertices, faces, process=False).vertex_normals
-    labels = np.array(anny_model.bone_labels)
-    weights = anny_model.vertex_bone_weights.cpu().numpy()
-    bones = anny_model.vertex_bone_indices.cpu().numpy()
-    dominant = labels[bones[np.arange(len(vertices)), weights.argmax(axis=1)]]
-    x, z = vertices[:, 0], vertices[:, 2]
-    facing_back = normals[:, 1] > 0.4  # anny faces -y
-
-    def labelled(label: str) -> np.ndarray:
-        face_mask = get_face_segmentation_mask(anny_model, [label]).cpu().numpy()
-        mask = np.zeros(len(vertices), dtype=bool)
-        mask[np.unique(faces[face_mask])] = True
-        return mask
-
-    def driven_by(*names: str) -> np.ndarray:
-        return np.isin(dominant, names)
-
-    def head_z(bone: str) -> float:
-        with torch.no_grad():
-            heads = anny_model(None, None)["bone_poses"][0, :, 2, 3]
-        return float(heads[list(labels).index(bone)])
-
-    knee_z = head_z("lowerleg01.L")
-    gluteus = (
-        facing_back
-        & driven_by("pelvis.L", "pelvis.R", "spine05", "upperleg01.L", "upperleg01.R")
-        & (z > -0.2)
-        & (z < head_z("spine04"))
-    )
-    thighs = (
-        facing_back
-        & driven_by("upperleg01.L", "upperleg01.R", "upperleg02.L", "upperleg02.R")
-        & (z > knee_z + 0.05)
-        & ~gluteus
-    )
-    back = (
-        facing_back
-        & driven_by("spine04", "spine03", "spine02", "spine01")
-        & (np.abs(x) < 0.15)
-    )
-    out: dict[str, np.ndarray] = {}
-    for side in ("L", "R"):
-        foot = labelled(f"foot.{side}")
-        sole = foot & (normals[:, 2] < -0.7) & (z < z[foot].min() + 0.02)
-        out[f"{side}_Leg"] = _largest_component(sole, faces)
-        out[f"{side}_Hand"] = _largest_component(labelled(f"hand.{side}"), faces)
-    thigh_sides = [
-        _largest_component(thighs & (np.sign(x) == s), faces) for s in (1.0, -1.0)
+    boxes = [
+        segment_box(vertices[..., segments[name], :], method)
+        for name in CONTACT_SEGMENTS
     ]
-    out["gluteus"] = _largest_component(gluteus, faces)
-    out["back"] = _largest_component(back, faces)
-    out["thighs"] = thigh_sides[0] | thigh_sides[1]
-    return {name: np.flatnonzero(out[name]) for name in CONTACT_SEGMENTS}
+    return Box3D.stack(boxes, dim=vertices.dim() - 2)
 
 
-def write_anny_segments(path: Path | None = None) -> Path:
-    """Derive anny's segments and write the package-data JSON."""
-    import anny
-
-    from humanscene.body.anny_body import load_anny_model_data
-
-    model = anny.Anny.from_model_data(
-        load_anny_model_data(),
-        pose_parameterization="local-ref",
-        bone_orientation="cached",
-        root_identity_orientation=False,
-    )
-    segments = derive_anny_segments(model)
-    path = path or Path(__file__).parent / _DATA.format(model="anny")
-    payload = {
-        "model": "anny",
-        "anny_version": anny.__version__,
-        "num_vertices": len(model.template_vertices),
-        "derivation": "humanscene.body.segments.derive_anny_segments",
-        "segments": {name: idx.tolist() for name, idx in segments.items()},
-    }
-    from humanscene.files import write_atomic
-
-    write_atomic(path, json.dumps(payload))
-    return path
-
-
-if __name__ == "__main__":
-    print(write_anny_segments())
+def person_segment_boxes(
+    scenes, body, method: str = "plane", batch_size: int = 64
+) -> list[Box3D]:
+    """The 7 contact-segment boxes (7,) of each scene's first person, from its
+    true body (posed in batches, no gradients)."""
+    out = []
+    for start in range(0, len(scenes), batch_size):
+        humans = [s.humans[0] for s in scenes[start : start + batch_size]]
+        with torch.no_grad():
+            vertices = body(
+                torch.stack([h.pose for h in humans]),
+                torch.stack([h.shape for h in humans]),
+                torch.stack([h.transl for h in humans]),
+            ).vertices.float()
+            boxes = segment_boxes(vertices, body.segments, method)
+        out += [boxes[k] for k in range(len(humans))]
+    return out

@@ -15,6 +15,7 @@ import pickle
 import zipfile
 from pathlib import Path
 
+import smplx
 import torch
 from torch import Tensor, nn
 
@@ -127,8 +128,6 @@ class SmplxBody(nn.Module):
             raise InputError(
                 f"model_type must be 'smpl' or 'smplx'; got {model_type!r}"
             )
-        import smplx
-
         path = find_model_file(model_path, model_type, gender)
         layer_cls = smplx.SMPLLayer if model_type == "smpl" else smplx.SMPLXLayer
         kwargs = {"ext": path.suffix[1:]} if model_type == "smplx" else {}

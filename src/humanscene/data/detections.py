@@ -24,10 +24,12 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from PIL import Image, UnidentifiedImageError
 from torch import Tensor
 
 from humanscene.constants import OBJECT_CATEGORIES
-from humanscene.errors import InputError
+from humanscene.errors import InputError, SceneFormatError
+from humanscene.scene import Scene, mask_from_rle
 
 
 @dataclass
@@ -76,21 +78,35 @@ class Detections:
         return out
 
     @classmethod
-    def from_scene(cls, scene, object_masks=None, person_masks=None) -> Detections:
-        """Ground-truth detections of a Scene (boxes, and masks when given)."""
+    def from_scene(
+        cls, scene: Scene, amodal: Tensor | None = None, visible: Tensor | None = None
+    ) -> Detections:
+        """A Scene's true detections (the evaluation protocol's input): its 2D
+        boxes and, given the frame's masks (K, H, W) for the scene's objects
+        then its people (as ``masks.npz`` holds them), each object's amodal
+        mask and each person's visible mask."""
+        count = len(scene.objects)
         objects = [
-            Detection(o.category, o.box2d, None if object_masks is None else m)
-            for o, m in zip(
-                scene.objects, object_masks or [None] * len(scene.objects), strict=True
-            )
+            Detection(o.category, o.box2d, None if amodal is None else amodal[k])
+            for k, o in enumerate(scene.objects)
         ]
         people = [
-            Detection("person", h.box2d, None if person_masks is None else m)
-            for h, m in zip(
-                scene.humans, person_masks or [None] * len(scene.humans), strict=True
+            Detection(
+                "person", h.box2d, None if visible is None else visible[count + j]
             )
+            for j, h in enumerate(scene.humans)
         ]
         return cls(objects, people)
+
+
+def category_ids(names) -> Tensor:
+    """Indices into ``OBJECT_CATEGORIES``; raises ValueError on unknown names."""
+    unknown = sorted({n for n in names if n not in OBJECT_CATEGORIES})
+    if unknown:
+        raise ValueError(
+            f"categories {unknown} have no size prior; known: {OBJECT_CATEGORIES}"
+        )
+    return torch.tensor([OBJECT_CATEGORIES.index(n) for n in names], dtype=torch.long)
 
 
 def clip_box(box: Tensor, width: int, height: int) -> Tensor:
@@ -132,11 +148,7 @@ def _detection(item, kind, where, folder: Path, width, height) -> Detection:
 
 
 def _mask(value, where, folder: Path, width, height) -> Tensor:
-    from humanscene.scene import SceneFormatError, mask_from_rle
-
     if isinstance(value, str):
-        from PIL import Image, UnidentifiedImageError
-
         path = folder / value
         try:
             with Image.open(path) as image:

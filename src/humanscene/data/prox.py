@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from humanscene.body.smplx_body import human_from_smpl
 from humanscene.data.images import read_rgb
 from humanscene.data.synth import FrameSample
 from humanscene.errors import InputError
@@ -199,8 +200,6 @@ class ProxDataset(torch.utils.data.Dataset):
         )
 
     def _human(self, fit_path: Path, camera: Camera) -> Human | None:
-        from humanscene.body.smplx_body import human_from_smpl
-
         fit = read_fit(fit_path)
         dtype = torch.float32
         global_orient = axis_angle_to_matrix(

@@ -8,11 +8,12 @@ from humanscene.graph.scene_graph import (
     complete_edges,
     degree_histogram,
     edge_features,
+    frame_graphs,
     graph_from_scene,
+    node_dim,
     node_features,
     node_type_ids,
     scene_boxes,
-    segment_boxes,
 )
 
 __all__ = [
@@ -23,9 +24,10 @@ __all__ = [
     "complete_edges",
     "degree_histogram",
     "edge_features",
+    "frame_graphs",
     "graph_from_scene",
+    "node_dim",
     "node_features",
     "node_type_ids",
     "scene_boxes",
-    "segment_boxes",
 ]

@@ -17,12 +17,19 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor
 from torch_geometric.data import Batch, Data
+from torch_geometric.utils import degree
 
-from humanscene.constants import CONTACT_SEGMENTS, NODE_TYPES
-from humanscene.geometry.boxes import Box3D, segment_box
+from humanscene.body.segments import segment_boxes
+from humanscene.constants import CONTACT_SEGMENTS, NODE_TYPES, OBJECT_CATEGORIES
+from humanscene.geometry.boxes import Box3D
 
 NODE_DIM = 24
 EDGE_DIM = 172
+
+
+def node_dim(node_type: bool = False) -> int:
+    """Node feature size: 24, plus the one-hot of ``NODE_TYPES`` with ``node_type``."""
+    return NODE_DIM + (len(NODE_TYPES) if node_type else 0)
 
 
 def complete_edges(count: int, device=None) -> Tensor:
@@ -143,45 +150,6 @@ def build_scene_graphs(
     return batch
 
 
-def segment_boxes(
-    vertices: Tensor, segments: dict[str, Tensor], method: str = "plane"
-) -> Box3D:
-    """The boxes of the 7 contact segments of bodies.
-
-    Args:
-        vertices: (..., V, 3) body vertices, world frame.
-        segments: the body model's ``segments``.
-        method: ``"plane"`` (paper) or ``"pca"``, see ``segment_box``.
-
-    Returns:
-        Box3D of batch shape (..., 7), in ``CONTACT_SEGMENTS`` order.
-    """
-    boxes = [
-        segment_box(vertices[..., segments[name], :], method)
-        for name in CONTACT_SEGMENTS
-    ]
-    return Box3D.stack(boxes, dim=vertices.dim() - 2)
-
-
-def person_segment_boxes(
-    scenes, body, method: str = "plane", batch_size: int = 64
-) -> list[Box3D]:
-    """The 7 contact-segment boxes (7,) of each scene's first person, from its
-    true body (posed in batches, no gradients)."""
-    out = []
-    for start in range(0, len(scenes), batch_size):
-        humans = [s.humans[0] for s in scenes[start : start + batch_size]]
-        with torch.no_grad():
-            vertices = body(
-                torch.stack([h.pose for h in humans]),
-                torch.stack([h.shape for h in humans]),
-                torch.stack([h.transl for h in humans]),
-            ).vertices.float()
-            boxes = segment_boxes(vertices, body.segments, method)
-        out += [boxes[k] for k in range(len(humans))]
-    return out
-
-
 def scene_boxes(
     object_boxes: Box3D,
     body_vertices: Tensor,
@@ -224,10 +192,39 @@ def graph_from_scene(
     return build_scene_graph(boxes, types, center)
 
 
+def frame_graphs(
+    objects: Box3D,
+    frames: Tensor,
+    categories: Tensor,
+    human: Box3D,
+    center: bool = True,
+    node_type: bool = False,
+) -> list[Data]:
+    """One scene graph per frame of a batch: its objects and its person's 7
+    segments (as :func:`build_scene_graph`).
+
+    Args:
+        objects: (K,) boxes of all frames' objects.
+        frames: (K,) frame index of each object.
+        categories: (K,) category indices of the objects.
+        human: (B, 7) each frame's contact-segment boxes.
+        center, node_type: as :func:`build_scene_graph`.
+    """
+    out = []
+    segment_names = list(CONTACT_SEGMENTS)
+    for b in range(len(human)):
+        chosen = frames == b
+        boxes = Box3D.cat([objects[chosen], human[b]])
+        names = [
+            OBJECT_CATEGORIES[c] for c in categories[chosen].tolist()
+        ] + segment_names
+        types = node_type_ids(names) if node_type else None
+        out.append(build_scene_graph(boxes, types, center))
+    return out
+
+
 def degree_histogram(graphs: Sequence[Data] | Data) -> Tensor:
     """PNA's in-degree histogram: ``deg[d]`` is the number of nodes of in-degree d."""
-    from torch_geometric.utils import degree
-
     if isinstance(graphs, Data):  # one graph, or a Batch of them
         graphs = [graphs]
     counts = [degree(g.edge_index[1], g.num_nodes, dtype=torch.long) for g in graphs]

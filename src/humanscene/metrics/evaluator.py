@@ -1,5 +1,6 @@
-"""Whole-reconstruction evaluation over (predicted Scene, ground-truth Scene)
-pairs (SPEC §2 and §9), as ``humanscene eval`` reports it.
+"""The one scorer: every metric of a reconstructed frame (docs/spec.md §2 and
+§9) is computed here, for ``humanscene eval``, ``demo``, and the trainers'
+validation and test alike.
 
 Objects are matched one to one by detection: the i-th predicted object is the
 reconstruction of the i-th ground-truth detection (the Reconstructor keeps
@@ -23,10 +24,12 @@ import torch
 from torch import Tensor
 
 from humanscene.constants import INTERACTION_KINDS as KINDS
+from humanscene.constants import interaction_kind
 from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.iou import iou_2d, iou_3d
 from humanscene.geometry.transforms import camera_to_world, world_to_camera
 from humanscene.metrics.boxes import box_errors, image_boxes
+from humanscene.metrics.columns import BOX_COLUMNS, PHYSICAL_COLUMNS, POSE_COLUMNS
 from humanscene.metrics.physical import (
     contact,
     contact_tolerant,
@@ -36,31 +39,12 @@ from humanscene.metrics.physical import (
     penetration_depth,
 )
 from humanscene.metrics.pose import mpjpe, pa_mpjpe, pa_v2v, v2v
-from humanscene.scene import Scene
-
-BOX_COLUMNS = ("iou3d", "iou_bev", "iou_2d", "size_error", "yaw_error", "center_error")
-POSE_COLUMNS = ("mpjpe", "v2v", "pa_mpjpe", "pa_v2v")
-PHYSICAL_COLUMNS = (
-    "non_collision",
-    "contact",
-    "contact_tolerant",
-    "penetration_max",
-    "penetration_mean",
-    "floating_height",
-)
-
-
-def interaction_kind(label: str | None) -> str:
-    """The coarse kind (stand, sit, lie, touch) of an interaction label."""
-    from humanscene.synth.people import INTERACTIONS
-
-    if label is None:
-        return "other"
-    return INTERACTIONS.get(label, label)
+from humanscene.scene import Camera, Scene
 
 
 def physical_scores(vertices: Tensor, objects) -> dict[str, float]:
-    """SPEC §9 scores of one body (V, 3) against objects and the floor (z = 0)."""
+    """docs/spec.md §9 scores of one body (V, 3) against objects and the floor
+    (z = 0)."""
     scene = objects_collision_scene(objects)
     depth = penetration_depth(vertices, scene)
     return {
@@ -96,22 +80,30 @@ def _finite_mean(values: Iterable[float]) -> float | None:
 class Evaluator:
     """Accumulates metrics over reconstructed frames; :meth:`summary` reports.
 
+    Whole frames go in through :meth:`add` (predicted and true Scenes); one
+    network's outputs through :meth:`add_objects` (boxes) and
+    :meth:`add_people` (camera-frame bodies).
+
     Args:
-        body: the body model of the scenes' humans (both must use it).
+        body: the body model of the scenes' humans (both must use it); needed
+            by :meth:`add` for frames with people.
+        physical: also score bodies against their scenes (signed distances,
+            the slow part); off, the physical columns stay None.
     """
 
-    def __init__(self, body) -> None:
+    def __init__(self, body=None, physical: bool = True) -> None:
         self.body = body
+        self.physical = physical
         self.objects: list[dict] = []
         self.people: list[dict] = []
         self.frames: list[dict] = []
 
     def _camera_body(self, scene: Scene):
         human = scene.humans[0]
-        if human.body_model != self.body.name:
+        if self.body is None or human.body_model != self.body.name:
+            have = None if self.body is None else self.body.name
             raise ValueError(
-                f"the scene's body is {human.body_model}, the evaluator's "
-                f"{self.body.name}"
+                f"the scene's body is {human.body_model}, the evaluator's {have}"
             )
         with torch.no_grad():
             out = self.body(
@@ -124,7 +116,10 @@ class Evaluator:
         )
 
     def add(self, pred: Scene, truth: Scene, seconds: float | None = None) -> dict:
-        """Add one frame; returns its own summary row (means over its objects)."""
+        """Add one frame; returns its own row: the means of its objects' box
+        metrics, and its person's pose metrics and physical scores
+        (``physical`` against the predicted scene, ``against_truth``, and
+        ``ground_truth`` of the true body)."""
         if len(pred.objects) != len(truth.objects):
             raise ValueError(
                 f"{len(pred.objects)} predicted objects for {len(truth.objects)} "
@@ -132,55 +127,92 @@ class Evaluator:
             )
         row: dict = {"seconds": seconds}
         if truth.objects:
-            row.update(self._add_objects(pred, truth))
+            categories = [o.category for o in truth.objects]
+            row.update(
+                self.add_objects(_boxes(pred), _boxes(truth), categories, truth.camera)
+            )
         if pred.humans and truth.humans:
-            row.update(self._add_person(pred, truth))
+            vertices, joints = self._camera_body(pred)
+            gt_vertices, gt_joints = self._camera_body(truth)
+            (person,) = self.add_people(
+                vertices[None], joints[None], gt_vertices[None], gt_joints[None],
+                [interaction_kind(truth.humans[0].interaction)],
+                truth.camera.world_from_camera.float()[None], [truth.objects],
+                pred.camera.world_from_camera.float()[None], [pred.objects],
+            )  # fmt: skip
+            row.update(person)
         self.frames.append(row)
         return row
 
-    def _add_objects(self, pred: Scene, truth: Scene) -> dict:
-        camera = truth.camera
-        predicted, true = _boxes(pred), _boxes(truth)
-        errors = box_errors(predicted, true)
+    def add_objects(
+        self, pred: Box3D, true: Box3D, categories: list[str], camera: Camera
+    ) -> dict:
+        """Add one frame's objects: predicted and true boxes (K,) matched one to
+        one, their categories and the frame's camera. Returns the frame's means
+        and its counts of overlapping box pairs."""
+        errors = box_errors(pred, true)
         view = (camera.K, camera.world_from_camera, camera.width, camera.height)
-        projected, true_projected = (
-            image_boxes(predicted, *view),
-            image_boxes(true, *view),
-        )
-        for k, obj in enumerate(truth.objects):
+        projected, true_projected = image_boxes(pred, *view), image_boxes(true, *view)
+        added = []
+        for k, category in enumerate(categories):
             row = {name: float(values[k]) for name, values in errors.items()}
             row["iou_2d"] = float(iou_2d(projected[k], true_projected[k]))
-            self.objects.append({"category": obj.category, **row})
-        overlaps = overlapping_pairs(predicted)
+            added.append({"category": category, **row})
+        self.objects += added
+        overlaps = overlapping_pairs(pred)
         true_overlaps = overlapping_pairs(true)
         return {
+            **_means(added, BOX_COLUMNS),
             "iou3d": float(errors["iou3d"].mean()),
             "object_pairs": overlaps[1],
             "overlapping_pairs": overlaps[0],
             "true_overlapping_pairs": true_overlaps[0],
         }
 
-    def _add_person(self, pred: Scene, truth: Scene) -> dict:
-        vertices, joints = self._camera_body(pred)
-        gt_vertices, gt_joints = self._camera_body(truth)
-        row: dict = {"kind": interaction_kind(truth.humans[0].interaction)}
-        for name, metric, a, b in (
-            ("mpjpe", mpjpe, joints, gt_joints),
-            ("v2v", v2v, vertices, gt_vertices),
-            ("pa_mpjpe", pa_mpjpe, joints, gt_joints),
-            ("pa_v2v", pa_v2v, vertices, gt_vertices),
-        ):
-            row[name] = float(metric(a[None], b[None])[0])
-        own = camera_to_world(vertices, pred.camera.world_from_camera.float())
-        in_truth = camera_to_world(vertices, truth.camera.world_from_camera.float())
-        true_world = camera_to_world(
-            gt_vertices, truth.camera.world_from_camera.float()
-        )
-        row["physical"] = physical_scores(own, pred.objects)
-        row["against_truth"] = physical_scores(in_truth, truth.objects)
-        row["ground_truth"] = physical_scores(true_world, truth.objects)
-        self.people.append(row)
-        return {name: row[name] for name in ("kind", *POSE_COLUMNS)}
+    def add_people(
+        self,
+        vertices: Tensor,
+        joints: Tensor,
+        true_vertices: Tensor,
+        true_joints: Tensor,
+        kinds: list[str],
+        true_world_from_camera: Tensor | None = None,
+        true_objects: list | None = None,
+        world_from_camera: Tensor | None = None,
+        objects: list | None = None,
+    ) -> list[dict]:
+        """Add B people: predicted and true bodies in the camera frame, vertices
+        (B, V, 3) and joints (B, 24, 3), and their interaction kinds.
+
+        With ``physical`` and ``true_objects`` (a list of objects per person),
+        each predicted body is also scored against its frame's true objects
+        and floor, placed by the true camera poses (B, 4, 4), and against the
+        predicted objects placed by the predicted poses (``objects``,
+        ``world_from_camera``; None: the prediction's scene is the true one).
+        Returns one row per person.
+        """
+        errors = {
+            "mpjpe": mpjpe(joints, true_joints),
+            "v2v": v2v(vertices, true_vertices),
+            "pa_mpjpe": pa_mpjpe(joints, true_joints),
+            "pa_v2v": pa_v2v(vertices, true_vertices),
+        }
+        rows = []
+        for k, kind in enumerate(kinds):
+            row: dict = {"kind": kind}
+            row.update({name: float(values[k]) for name, values in errors.items()})
+            if self.physical and true_objects is not None:
+                row.update(
+                    _physical_rows(
+                        vertices[k], true_vertices[k], true_world_from_camera[k],
+                        true_objects[k],
+                        None if world_from_camera is None else world_from_camera[k],
+                        None if objects is None else objects[k],
+                    )
+                )  # fmt: skip
+            rows.append(row)
+        self.people += rows
+        return rows
 
     def summary(self) -> dict:
         """All metrics: means overall, per category and per interaction kind."""
@@ -208,9 +240,34 @@ class Evaluator:
             }
             for kind in [*[k for k in KINDS if k in kinds], *sorted(kinds - set(KINDS))]
         }
-        seconds = [f["seconds"] for f in self.frames if f["seconds"] is not None]
+        seconds = [f["seconds"] for f in self.frames if f.get("seconds") is not None]
         out["seconds_per_frame"] = statistics.fmean(seconds) if seconds else None
         return out
+
+
+def _physical_rows(
+    vertices: Tensor,
+    true_vertices: Tensor,
+    true_pose: Tensor,
+    true_objects: list,
+    pose: Tensor | None,
+    objects: list | None,
+) -> dict:
+    """One person's physical scores (see :meth:`Evaluator.add_people`)."""
+    in_truth = camera_to_world(vertices, true_pose)
+    out = {}
+    if objects is None:
+        out["physical"] = physical_scores(in_truth, true_objects)
+    else:
+        own = camera_to_world(vertices, true_pose if pose is None else pose)
+        out["physical"] = physical_scores(own, objects)
+    out["against_truth"] = (
+        out["physical"] if objects is None else physical_scores(in_truth, true_objects)
+    )
+    out["ground_truth"] = physical_scores(
+        camera_to_world(true_vertices, true_pose), true_objects
+    )
+    return out
 
 
 def _means(rows: list[dict], columns) -> dict:
@@ -226,7 +283,8 @@ def _person_means(people: list[dict]) -> dict:
     """Pose errors, the physical scores against the prediction at the top level,
     and the same against the truth and of the true bodies, nested."""
     out = _means(people, POSE_COLUMNS)
-    out.update(_means([p["physical"] for p in people], PHYSICAL_COLUMNS))
+    scored = [p for p in people if "physical" in p]
+    out.update(_means([p["physical"] for p in scored], PHYSICAL_COLUMNS))
     for key in ("against_truth", "ground_truth"):
-        out[key] = _means([p[key] for p in people], PHYSICAL_COLUMNS)
+        out[key] = _means([p[key] for p in scored], PHYSICAL_COLUMNS)
     return out

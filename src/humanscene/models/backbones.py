@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import torch
+import torchvision
 from torch import nn
 
 from humanscene.errors import InputError
@@ -25,8 +26,6 @@ class ResNetTrunk(nn.Module):
         self, name: str = "resnet34", weights: str | Path | None = None
     ) -> None:
         super().__init__()
-        import torchvision
-
         if name not in RESNETS:
             raise InputError(f"backbone must be one of {RESNETS}; got {name!r}")
         net = getattr(torchvision.models, name)(weights=None)

@@ -1,13 +1,26 @@
-"""The PNA graph discriminator (SPEC §5): is this arrangement of boxes plausible?"""
+"""The PNA graph discriminator (docs/spec.md §5): is this arrangement of boxes
+plausible? Also its checkpoint file."""
 
 from __future__ import annotations
+
+import io
+import json
+from collections.abc import Sequence
+from pathlib import Path
 
 import torch
 from torch import Tensor, nn
 from torch_geometric.data import Batch
 from torch_geometric.nn import BatchNorm, PNAConv, global_add_pool
 
-from humanscene.config import DiscriminatorConfig
+from humanscene.config import (
+    DiscriminatorConfig,
+    DiscriminatorTrainConfig,
+    from_dict,
+    to_dict,
+)
+from humanscene.errors import InputError
+from humanscene.files import read_torch_file, write_atomic
 from humanscene.graph.scene_graph import EDGE_DIM, NODE_DIM
 
 
@@ -22,8 +35,7 @@ class GraphDiscriminator(nn.Module):
     Deviation from the example: each tower reads 1/5 of the input
     (``divide_input=True``; the example reads all of it in every tower). Scene
     graphs are complete, with P(P-1) edges, and the example's setting costs
-    5x the message computation: 0.94 s against 0.13 s per forward of 256
-    13-node scenes on 2 cores. ``DiscriminatorConfig.divide_input=False``
+    5x the message computation (docs/results.md); ``divide_input=False``
     restores it.
 
     Args:
@@ -31,7 +43,13 @@ class GraphDiscriminator(nn.Module):
             model; PNA's scalers need it).
         node_dim: node feature size (24, or 24 + len(NODE_TYPES) with types).
         edge_dim: edge feature size (172).
-        config: widths and layer counts; SPEC defaults.
+        hidden: width of every PNAConv layer (docs/spec.md: 75).
+        layers: number of PNAConv layers.
+        towers: PNAConv towers (``hidden`` must divide by it).
+        divide_input: split each layer's input across the towers.
+        pre_layers, post_layers: PNAConv's layers before and after aggregation.
+        aggregators, scalers: PNA's aggregators and degree scalers.
+        head: hidden widths of the fully connected head after pooling (then 1).
     """
 
     def __init__(
@@ -39,38 +57,42 @@ class GraphDiscriminator(nn.Module):
         deg: Tensor,
         node_dim: int = NODE_DIM,
         edge_dim: int = EDGE_DIM,
-        config: DiscriminatorConfig | None = None,
+        hidden: int = 75,
+        layers: int = 4,
+        towers: int = 5,
+        divide_input: bool = True,
+        pre_layers: int = 1,
+        post_layers: int = 1,
+        aggregators: Sequence[str] = ("mean", "min", "max", "std"),
+        scalers: Sequence[str] = ("identity", "amplification", "attenuation"),
+        head: Sequence[int] = (50, 25),
     ) -> None:
         super().__init__()
-        config = config or DiscriminatorConfig()
-        self.config = config
         self.register_buffer("deg", deg.long().clone())
         self.node_dim, self.edge_dim = node_dim, edge_dim
-        self.encoder = nn.Linear(node_dim, config.hidden)
+        self.encoder = nn.Linear(node_dim, hidden)
         self.convs = nn.ModuleList(
             PNAConv(
-                config.hidden,
-                config.hidden,
-                aggregators=list(config.aggregators),
-                scalers=list(config.scalers),
+                hidden,
+                hidden,
+                aggregators=list(aggregators),
+                scalers=list(scalers),
                 deg=self.deg,
                 edge_dim=edge_dim,
-                towers=config.towers,
-                pre_layers=config.pre_layers,
-                post_layers=config.post_layers,
-                divide_input=config.divide_input,
+                towers=towers,
+                pre_layers=pre_layers,
+                post_layers=post_layers,
+                divide_input=divide_input,
             )
-            for i in range(config.layers)
+            for _ in range(layers)
         )
-        self.norms = nn.ModuleList(
-            BatchNorm(config.hidden) for _ in range(config.layers)
-        )
-        head, width = [], config.hidden
-        for hidden in config.head:
-            head += [nn.Linear(width, hidden), nn.ReLU()]
-            width = hidden
-        head.append(nn.Linear(width, 1))
-        self.head = nn.Sequential(*head)
+        self.norms = nn.ModuleList(BatchNorm(hidden) for _ in range(layers))
+        widths, width = [], hidden
+        for size in head:
+            widths += [nn.Linear(width, size), nn.ReLU()]
+            width = size
+        widths.append(nn.Linear(width, 1))
+        self.head = nn.Sequential(*widths)
 
     def forward(self, batch: Batch) -> Tensor:
         """One logit per graph, (B,); ``sigmoid`` of it is the probability of real."""
@@ -79,3 +101,63 @@ class GraphDiscriminator(nn.Module):
             x = torch.relu(norm(conv(x, batch.edge_index, batch.edge_attr)))
         pooled = global_add_pool(x, batch.batch, size=batch.num_graphs)
         return self.head(pooled)[:, 0]
+
+
+def build_discriminator(
+    config: DiscriminatorConfig, deg: Tensor, node_dim: int = NODE_DIM
+) -> GraphDiscriminator:
+    """The discriminator a config describes, for graphs of ``deg`` and ``node_dim``."""
+    return GraphDiscriminator(
+        deg,
+        node_dim,
+        EDGE_DIM,
+        hidden=config.hidden,
+        layers=config.layers,
+        towers=config.towers,
+        divide_input=config.divide_input,
+        pre_layers=config.pre_layers,
+        post_layers=config.post_layers,
+        aggregators=config.aggregators,
+        scalers=config.scalers,
+        head=config.head,
+    )
+
+
+def save_discriminator(
+    model: GraphDiscriminator, config: DiscriminatorTrainConfig, path: str | Path
+) -> Path:
+    """Weights, degree histogram and config in one file (loads with weights_only)."""
+    buffer = io.BytesIO()
+    torch.save(
+        {
+            "state_dict": model.state_dict(),
+            "deg": model.deg,
+            "node_dim": model.node_dim,
+            "config": json.dumps(to_dict(config)),
+        },
+        buffer,
+    )
+    return write_atomic(path, buffer.getvalue())
+
+
+def load_discriminator(
+    path: str | Path,
+) -> tuple[GraphDiscriminator, DiscriminatorTrainConfig]:
+    """A discriminator saved by ``humanscene train discriminator`` (no code runs)."""
+    path = Path(path)
+    data = read_torch_file(path)
+    try:
+        config = from_dict(DiscriminatorTrainConfig, json.loads(data["config"]))
+        model = build_discriminator(config.model, data["deg"], int(data["node_dim"]))
+        model.load_state_dict(data["state_dict"])
+    except (
+        KeyError,
+        TypeError,
+        RuntimeError,
+        ValueError,
+        json.JSONDecodeError,
+    ) as error:
+        raise InputError(
+            f"{path}: not a discriminator checkpoint of this humanscene ({error})"
+        ) from None
+    return model.eval(), config

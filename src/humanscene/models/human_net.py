@@ -1,4 +1,4 @@
-"""HumanNet: the CLIFF regressor with object awareness (SPEC §7).
+"""HumanNet: the CLIFF regressor with object awareness (docs/spec.md §7).
 
 The person's square crop goes through a ResNet trunk (2048 numbers: ResNet-50
 pooled globally, ResNet-18/34 pooled to 2x2); with ``relation``, RelationNet's
@@ -17,33 +17,29 @@ height, the crop scale ``s`` a root at that depth would have, and the world's
 up direction in the camera frame. Where the floor point is known, the
 regressed crop scale is also taken relative to it
 (:func:`floor_scaled_camera`), so the network predicts the root's depth as a
-ratio to the feet's rather than from nothing. On ds500 that point's depth is
-within 0.11 m (median) of the root's for standing and touching people
-(0.2-0.3 m sitting, 1.2 m lying, where the box's bottom is not the feet),
-against a 0.36 m mean root error without it. With ``floor_info`` the crop
+ratio to the feet's rather than from nothing. With ``positive_scale`` the crop
 scale is also positive by construction, ``s = 0.9 exp((s' - 0.9) / 0.9)`` of
 the regressed ``s'`` (equal to it, with slope 1, at the mean): the linear
-``s`` of CLIFF can cross zero, and did when trained with the paper's losses
-alone (the 2D term rose from 0.04 to 75).
+``s`` of CLIFF can cross zero.
 
 ``heading_bins`` (an extension, 12 by default; 0 is the paper's pure 6D
 regression) classifies the root's heading, its turn about the vertical, into
 bins of ``360 / heading_bins`` degrees, as ObjectNet classifies object yaw: a
-regressed rotation hedges between headings a crop cannot tell apart, and
-measured on ds500h the heading error (57 degrees mean) was the largest part of
-MPJPE. The root rotation is ``level @ Rz(bin centre) @ R6D`` with ``level``
+regressed rotation hedges between headings a crop cannot tell apart. The root
+rotation is ``level @ Rz(bin centre) @ R6D`` with ``level``
 (:func:`level_frames`) the frame of an upright person facing the camera along
 the ray through the crop's centre (upright from the camera pose's gravity
 where it is known, the camera's up otherwise) and ``R6D`` the regressor's
 rotation, left with the heading within half a bin and the tilt. In training the
 true bin is used (:func:`heading_targets`), at inference the most likely one.
+docs/results.md measures what each extension buys.
 
 Frames: the regressed root rotation is in the *camera-aligned body frame*: the
 body model's canonical frame (z up, facing -y) turned by ``CAMERA_FROM_BODY``
 into the camera's (x right, y down, z forward), so identity is a person
 upright and facing the camera, the regressor's natural mean. The crop camera
-gives the root's camera-frame position (SPEC §7); ``world_from_camera`` then
-places the body in the world.
+gives the root's camera-frame position (docs/spec.md §7); ``world_from_camera``
+then places the body in the world.
 """
 
 from __future__ import annotations
@@ -56,8 +52,15 @@ import roma
 import torch
 from torch import Tensor, nn
 
+from humanscene.body import BodyModel, load_body_model
 from humanscene.config import HumanNetConfig
 from humanscene.data.crops import crop_images
+from humanscene.geometry.boxes2d import (
+    box_centre,
+    box_size,
+    focal_length,
+    from_principal_point,
+)
 from humanscene.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix, rotation_z
 from humanscene.geometry.transforms import floor_hits, ray_directions
 from humanscene.models.backbones import ResNetTrunk
@@ -77,14 +80,9 @@ to the camera frame: up becomes -y, facing becomes -z (towards the camera)."""
 def person_crop_boxes(boxes: Tensor, scale: float = 1.1) -> Tensor:
     """Square crop boxes (B, 4) around person boxes (B, 4): side ``scale`` x the
     longer side, same centre (CLIFF's crop for square inputs)."""
-    centre = (boxes[:, :2] + boxes[:, 2:]) / 2
-    half = scale * (boxes[:, 2:] - boxes[:, :2]).amax(dim=1, keepdim=True) / 2
+    centre = box_centre(boxes)
+    half = scale * box_size(boxes).amax(dim=1, keepdim=True) / 2
     return torch.cat([centre - half, centre + half], dim=1)
-
-
-def focal_length(K: Tensor) -> Tensor:
-    """(B,) the mean of fx and fy of (B, 3, 3) intrinsics."""
-    return (K[:, 0, 0] + K[:, 1, 1]) / 2
 
 
 def bbox_info(crop_boxes: Tensor, K: Tensor) -> Tensor:
@@ -95,7 +93,7 @@ def bbox_info(crop_boxes: Tensor, K: Tensor) -> Tensor:
     camera says otherwise).
     """
     f = focal_length(K)[:, None]
-    centre = (crop_boxes[:, :2] + crop_boxes[:, 2:]) / 2 - K[:, :2, 2]
+    centre = from_principal_point(box_centre(crop_boxes), K)
     side = crop_boxes[:, 2:3] - crop_boxes[:, 0:1]
     return torch.cat([centre / f * 2.8, (side - 0.24 * f) / (0.06 * f)], dim=1)
 
@@ -159,8 +157,7 @@ def level_frames(crop_boxes: Tensor, K: Tensor, floor: Tensor | None) -> Tensor:
     if floor is not None:
         up = torch.where(floor[:, :1] > 0, floor[:, 5:8].float(), up)
     up = torch.nn.functional.normalize(up, dim=-1)
-    centre = (crop_boxes[:, :2] + crop_boxes[:, 2:]) / 2
-    forward = _horizontal(ray_directions(centre[:, None], K)[:, 0], up)
+    forward = _horizontal(ray_directions(box_centre(crop_boxes)[:, None], K)[:, 0], up)
     image_up = _horizontal(torch.tensor([0.0, -1.0, 0.0], device=device), up)
     steep = forward.norm(dim=-1, keepdim=True) < 1e-4  # looking straight down
     forward = torch.nn.functional.normalize(
@@ -198,23 +195,12 @@ def crop_to_full_translation(camera: Tensor, crop_boxes: Tensor, K: Tensor) -> T
     py) / (b s)`` (CLIFF; SPEC §7).
     """
     f = focal_length(K)
-    centre = (crop_boxes[:, :2] + crop_boxes[:, 2:]) / 2 - K[:, :2, 2]
+    centre = from_principal_point(box_centre(crop_boxes), K)
     bs = (crop_boxes[:, 2] - crop_boxes[:, 0]) * camera[:, 0]
     bs = torch.where(bs.abs() < 1e-6, torch.full_like(bs, 1e-6), bs)
     tz = 2 * f / bs
     txy = camera[:, 1:] + 2 * centre / bs[:, None]
     return torch.cat([txy, tz[:, None]], dim=1)
-
-
-def full_to_crop_camera(transl: Tensor, crop_boxes: Tensor, K: Tensor) -> Tensor:
-    """The crop camera ``(s, tx, ty)`` whose full-frame translation is ``transl``
-    (the inverse of :func:`crop_to_full_translation`)."""
-    f = focal_length(K)
-    centre = (crop_boxes[:, :2] + crop_boxes[:, 2:]) / 2 - K[:, :2, 2]
-    side = crop_boxes[:, 2] - crop_boxes[:, 0]
-    s = 2 * f / (side * transl[:, 2])
-    txy = transl[:, :2] - 2 * centre / (side * s)[:, None]
-    return torch.cat([s[:, None], txy], dim=1)
 
 
 @dataclass
@@ -246,64 +232,96 @@ class HumanNet(nn.Module):
     """Body pose, shape and camera-frame position of people from their crops.
 
     Args:
-        config: trunks, crop sizes, ``relation``, regressor sizes.
         pose_joints: J, the body model's number of pose joints.
         shape_dim: S, its number of shape parameters.
         shape_range: ``(low, high)`` when the shape parameters are bounded
             (anny's phenotypes lie in [0, 1]): the regressor then works on
             logits and a sigmoid maps them into the range; None for unbounded
             shapes (SMPL betas).
+        backbone: the person trunk, ``"resnet50"`` (paper), ``"resnet18"`` or
+            ``"resnet34"``.
+        crop_size: side of the square person crop (paper 224).
+        crop_scale: crop side over the longer side of the person box.
+        relation: add the RelationNet feature against the frame's objects.
+        object_backbone: the objects' trunk for that feature (resnet18/34).
+        object_crop_size: side of the object crops it reads.
+        floor_info: read the floor information (see the module docstring).
+        positive_scale: with ``floor_info``, keep the crop scale positive.
+        heading_bins: classify the root's heading into this many bins (0: none).
+        iterations: iterative-regressor steps.
+        hidden: width of the regressor's two hidden layers.
+        dropout: dropout after each of them.
         backbone_weights: optional local torchvision weights for the person trunk.
+
+    Attributes:
+        config: the :class:`~humanscene.config.HumanNetConfig` it was built
+            from, when built by :func:`build_human_net` (saved with its
+            weights; ``forward`` never reads it).
     """
+
+    config: HumanNetConfig | None = None
 
     def __init__(
         self,
-        config: HumanNetConfig | None = None,
         pose_joints: int = 24,
         shape_dim: int = 6,
         shape_range: tuple[float, float] | None = (0.0, 1.0),
+        backbone: str = "resnet50",
+        crop_size: int = 224,
+        crop_scale: float = 1.1,
+        relation: bool = True,
+        object_backbone: str = "resnet34",
+        object_crop_size: int = 128,
+        floor_info: bool = True,
+        positive_scale: bool = True,
+        heading_bins: int = 12,
+        iterations: int = 3,
+        hidden: int = 1024,
+        dropout: float = 0.5,
         backbone_weights: str | Path | None = None,
     ) -> None:
         super().__init__()
-        config = config or HumanNetConfig()
-        self.config = config
         self.pose_joints, self.shape_dim, self.shape_range = (
             pose_joints,
             shape_dim,
             shape_range,
         )
-        self.trunk = ResNetTrunk(config.backbone, backbone_weights)
+        self.crop_size, self.crop_scale = crop_size, crop_scale
+        self.object_crop_size = object_crop_size
+        self.positive_scale = positive_scale
+        self.heading_bins, self.iterations = heading_bins, iterations
+        self.trunk = ResNetTrunk(backbone, backbone_weights)
         self.pool = _pool(self.trunk)
         self.object_trunk = self.relation = None
-        if config.relation:
-            self.object_trunk = ResNetTrunk(config.object_backbone)
+        if relation:
+            self.object_trunk = ResNetTrunk(object_backbone)
             if self.object_trunk.out_channels * 4 != FEATURE_DIM:
                 raise ValueError("object_backbone must be resnet18 or resnet34")
             self.object_pool = nn.AdaptiveAvgPool2d(2)
             self.relation = RelationNet(FEATURE_DIM)
         self.floor_encoder = None
-        if config.floor_info:
+        if floor_info:
             self.floor_encoder = nn.Sequential(
                 nn.Linear(FLOOR_INFO_DIM, 256), nn.ReLU(), nn.Linear(256, FEATURE_DIM)
             )
         state_dim = 6 * pose_joints + shape_dim + 3
         self.regressor = nn.Sequential(
-            nn.Linear(FEATURE_DIM + BOX_INFO_DIM + state_dim, config.hidden),
+            nn.Linear(FEATURE_DIM + BOX_INFO_DIM + state_dim, hidden),
             nn.ReLU(),
-            nn.Dropout(config.dropout),
-            nn.Linear(config.hidden, config.hidden),
+            nn.Dropout(dropout),
+            nn.Linear(hidden, hidden),
             nn.ReLU(),
-            nn.Dropout(config.dropout),
+            nn.Dropout(dropout),
         )
         self.decoders = nn.ModuleList(
-            nn.Linear(config.hidden, n) for n in (6 * pose_joints, shape_dim, 3)
+            nn.Linear(hidden, n) for n in (6 * pose_joints, shape_dim, 3)
         )
         for decoder in self.decoders:
             nn.init.xavier_uniform_(decoder.weight, gain=0.01)
             nn.init.zeros_(decoder.bias)
         self.heading = None
-        if config.heading_bins:
-            self.heading = nn.Linear(config.hidden, config.heading_bins)
+        if heading_bins:
+            self.heading = nn.Linear(hidden, heading_bins)
         mean_pose = matrix_to_rot6d(torch.eye(3).expand(pose_joints, 3, 3))
         self.register_buffer("mean_pose", mean_pose.reshape(-1).clone())
         self.register_buffer("mean_shape", torch.zeros(shape_dim))
@@ -375,16 +393,14 @@ class HumanNet(nn.Module):
         pose = self.mean_pose.expand(batch, -1).to(x)
         shape = self.mean_shape.expand(batch, -1).to(x)
         camera = self.mean_camera.expand(batch, -1).to(x)
-        for _ in range(self.config.iterations):
+        for _ in range(self.iterations):
             hidden = self.regressor(torch.cat([x, pose, shape, camera], dim=1))
             pose = pose + self.decoders[0](hidden)
             shape = shape + self.decoders[1](hidden)
             camera = camera + self.decoders[2](hidden)
         pose, shape, camera = pose.float(), shape.float(), camera.float()
         if floor is not None and self.floor_encoder is not None:
-            camera = floor_scaled_camera(
-                camera, floor.float(), self.config.positive_scale
-            )
+            camera = floor_scaled_camera(camera, floor.float(), self.positive_scale)
         rotations = rot6d_to_matrix(pose.view(batch, self.pose_joints, 6))
         logits = None
         if self.heading is not None:
@@ -392,9 +408,7 @@ class HumanNet(nn.Module):
             bins = logits.argmax(dim=1) if heading is None else heading
             with torch.autocast(x.device.type, enabled=False):  # rotations: float32
                 level = level_frames(crop_boxes, K, floor)
-                root = headed_roots(
-                    level, bins, self.config.heading_bins, rotations[:, 0]
-                )
+                root = headed_roots(level, bins, self.heading_bins, rotations[:, 0])
             rotations = torch.cat([root[:, None], rotations[:, 1:]], dim=1)
         return HumanParams(
             pose=rotations,
@@ -429,6 +443,16 @@ def pose_in_camera(pose: Tensor, transl: Tensor, world_from_camera: Tensor):
     return torch.cat([root[:, None], pose[:, 1:]], dim=1), position
 
 
+def params_in_camera(
+    pose: Tensor, shape: Tensor, transl: Tensor, world_from_camera: Tensor
+) -> HumanParams:
+    """World-frame bodies as HumanNet's output would give them (the ground truth
+    of its loss and metrics): root in the camera-aligned body frame, root
+    position in the camera frame, no crop camera."""
+    pose, position = pose_in_camera(pose, transl, world_from_camera)
+    return HumanParams(pose, shape, torch.zeros_like(position), position)
+
+
 def pose_in_world(pose: Tensor, transl: Tensor, world_from_camera: Tensor):
     """The inverse of :func:`pose_in_camera`: world-frame pose and root."""
     rotation = world_from_camera[:, :3, :3]
@@ -438,7 +462,7 @@ def pose_in_world(pose: Tensor, transl: Tensor, world_from_camera: Tensor):
 
 
 def human_net_inputs(
-    config: HumanNetConfig,
+    net: HumanNet,
     images: Tensor,
     person_boxes: Tensor,
     K: Tensor,
@@ -446,28 +470,28 @@ def human_net_inputs(
     object_frames: Tensor | None = None,
     world_from_camera: Tensor | None = None,
 ) -> dict:
-    """HumanNet's keyword inputs for one person per image (B images, (B, 4)
+    """``net``'s keyword inputs for one person per image (B images, (B, 4)
     person boxes, (B, 3, 3) intrinsics), with ``relation`` the images' object
     boxes, with ``floor_info`` the (B, 4, 4) camera poses (None: unknown): the
     one preprocessing path of training, evaluation and inference."""
-    crop_boxes = person_crop_boxes(person_boxes, config.crop_scale)
+    crop_boxes = person_crop_boxes(person_boxes, net.crop_scale)
     frames = torch.arange(len(images), device=images.device)
-    crops = crop_images(images, crop_boxes, frames, config.crop_size, CROP_SAMPLING)
+    crops = crop_images(images, crop_boxes, frames, net.crop_size, CROP_SAMPLING)
     inputs = {
         "crops": crops.contiguous(memory_format=torch.channels_last),
         "crop_boxes": crop_boxes,
         "K": K,
     }
-    if config.floor_info:
+    if net.floor_encoder is not None:
         pose = None if world_from_camera is None else world_from_camera.float()
         inputs["floor"] = person_floor_info(
             person_boxes.float(), crop_boxes.float(), K.float(), pose
         )
-    if config.relation:
+    if net.relation is not None:
         if object_boxes is None or object_frames is None:
             raise ValueError("this HumanNet relates people to objects; pass them")
         object_crops = crop_images(
-            images, object_boxes, object_frames, config.object_crop_size, CROP_SAMPLING
+            images, object_boxes, object_frames, net.object_crop_size, CROP_SAMPLING
         )
         inputs.update(
             object_crops=object_crops.contiguous(memory_format=torch.channels_last),
@@ -475,3 +499,34 @@ def human_net_inputs(
             object_frames=object_frames,
         )
     return inputs
+
+
+def body_model_for(config: HumanNetConfig) -> BodyModel:
+    """The body model a HumanNet config names (with its model files, if any)."""
+    kwargs = {"model_path": config.body_model_path} if config.body_model_path else {}
+    return load_body_model(config.body_model, **kwargs)
+
+
+def build_human_net(config: HumanNetConfig, body: BodyModel | None = None) -> HumanNet:
+    """The HumanNet a config describes, sized for its body model (loaded from
+    the config when not given); ``config`` is kept on it for saving."""
+    body = body_model_for(config) if body is None else body
+    net = HumanNet(
+        pose_joints=len(body.pose_joints),
+        shape_dim=body.shape_dim,
+        shape_range=(0.0, 1.0) if body.name == "anny" else None,
+        backbone=config.backbone,
+        crop_size=config.crop_size,
+        crop_scale=config.crop_scale,
+        relation=config.relation,
+        object_backbone=config.object_backbone,
+        object_crop_size=config.object_crop_size,
+        floor_info=config.floor_info,
+        positive_scale=config.positive_scale,
+        heading_bins=config.heading_bins,
+        iterations=config.iterations,
+        hidden=config.hidden,
+        dropout=config.dropout,
+    )
+    net.config = config
+    return net

@@ -43,16 +43,6 @@ def size_priors(device=None, dtype=torch.float32) -> Tensor:
     )
 
 
-def category_ids(names) -> Tensor:
-    """Indices into ``OBJECT_CATEGORIES``; raises ValueError on unknown names."""
-    unknown = sorted({n for n in names if n not in OBJECT_CATEGORIES})
-    if unknown:
-        raise ValueError(
-            f"categories {unknown} have no size prior; known: {OBJECT_CATEGORIES}"
-        )
-    return torch.tensor([OBJECT_CATEGORIES.index(n) for n in names], dtype=torch.long)
-
-
 @dataclass
 class BoxParams:
     """Boxes in ObjectNet's terms, for K objects.

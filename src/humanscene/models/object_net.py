@@ -1,4 +1,5 @@
-"""ObjectNet: Total3D's object detection network with occlusion masks (SPEC §6).
+"""ObjectNet: Total3D's object detection network with occlusion masks
+(docs/spec.md §6).
 
 Per object: the crop of its 2D box through a ResNet trunk, pooled to 2x2 (512 x
 4 = 2048 numbers; at S = 256 this is the 7x7 stride-1 average pool of the
@@ -7,28 +8,25 @@ through a small CNN, added to those features; with ``relation``, RelationNet
 features over the frame's objects, added; with ``box_info``, an encoding of
 the box information below, added; then the category one-hot and four heads
 (FC 128, LeakyReLU 0.2, Dropout 0.5, FC): size, yaw bins, distance bins, 2D
-offset.
-:mod:`humanscene.models.object_boxes` turns the outputs into world-frame boxes.
+offset. :mod:`humanscene.models.object_boxes` turns the outputs into
+world-frame boxes.
 
 ``box_info`` (an extension, on by default) gives the network 6 numbers per
 object, as CLIFF does for the person: the 2D box centre relative to the
 principal point, its width and height, all over the focal length, and the logs
 of the last two; a small MLP (6 -> 256 -> 2048) maps them onto the appearance
-features, to which they are added (appended as 6 raw numbers beside 2048
-features they were learned about 10x slower in our runs).
-A crop resized to S x S has lost how large and where the object is in the
-image, which is what tells its distance and its direction from the camera;
-the paper's network (``box_info=False``) must guess them from the crop's
-content and RelationNet's relative geometry alone.
+features, to which they are added. A crop resized to S x S has lost how large
+and where the object is in the image, which is what tells its distance and its
+direction from the camera; the paper's network (``box_info=False``) must guess
+them from the crop's content and RelationNet's relative geometry alone.
 
 ``floor_info`` (an extension, on by default, with ``box_info``) adds 4 numbers
 from the camera pose, which the decoder needs anyway: furniture stands on the
 floor, so the viewing ray through the middle of the box's bottom edge meets
 the floor near the object. They are the log of the distance along that ray
 to the floor (0 when the ray does not point down), a flag for that, the
-camera's height and the ray's vertical component. On ds500, a small MLP on box
-information alone predicts the distance bin with cross-entropy 0.64 (72%
-right); with the floor numbers, 0.38 (84%).
+camera's height and the ray's vertical component. docs/results.md measures
+what both extensions buy.
 """
 
 from __future__ import annotations
@@ -41,6 +39,12 @@ from torch import Tensor, nn
 from humanscene.config import ObjectNetConfig
 from humanscene.constants import OBJECT_CATEGORIES
 from humanscene.data.crops import crop_images, crop_masks
+from humanscene.geometry.boxes2d import (
+    box_centre,
+    box_size,
+    focal_length,
+    from_principal_point,
+)
 from humanscene.geometry.transforms import floor_hits
 from humanscene.models.backbones import ResNetTrunk
 from humanscene.models.object_boxes import DISTANCE_BINS, YAW_BINS, BoxParams
@@ -53,10 +57,9 @@ FLOOR_INFO_DIM = 4
 
 def box_info(boxes2d: Tensor, K: Tensor) -> Tensor:
     """(K, 6) box information of (K, 4) image boxes under (K, 3, 3) intrinsics."""
-    focal = (K[:, 0, 0] + K[:, 1, 1]) / 2
-    centre = (boxes2d[:, :2] + boxes2d[:, 2:]) / 2 - K[:, :2, 2]
-    size = (boxes2d[:, 2:] - boxes2d[:, :2]).clamp_min(1.0)
-    scaled = torch.cat([centre, size], dim=1) / focal[:, None]
+    centre = from_principal_point(box_centre(boxes2d), K)
+    size = box_size(boxes2d).clamp_min(1.0)
+    scaled = torch.cat([centre, size], dim=1) / focal_length(K)[:, None]
     return torch.cat([scaled, scaled[:, 2:].log()], dim=1)
 
 
@@ -101,42 +104,60 @@ class ObjectNet(nn.Module):
     """3D boxes of a frame's objects from their crops.
 
     Args:
-        config: backbone, crop size, ``mask`` and ``relation`` switches.
+        backbone: the image trunk, ``"resnet34"`` (paper) or ``"resnet18"``.
+        crop_size: S, the side of the square object crops (paper 256).
+        mask: encode the occlusion mask (the paper's +mask).
+        relation: add RelationNet features over the frame's objects.
+        box_info: add the box information (see the module docstring).
+        floor_info: with ``box_info``, add the floor information too.
+        head_hidden: hidden width of each head.
+        dropout: dropout in the heads.
         backbone_weights: optional local torchvision weights for the trunk.
+
+    Attributes:
+        config: the :class:`~humanscene.config.ObjectNetConfig` it was built
+            from, when built by :func:`build_object_net` (saved with its
+            weights; ``forward`` never reads it).
     """
+
+    config: ObjectNetConfig | None = None
 
     def __init__(
         self,
-        config: ObjectNetConfig | None = None,
+        backbone: str = "resnet34",
+        crop_size: int = 256,
+        mask: bool = False,
+        relation: bool = True,
+        box_info: bool = True,
+        floor_info: bool = True,
+        head_hidden: int = 128,
+        dropout: float = 0.5,
         backbone_weights: str | Path | None = None,
     ) -> None:
         super().__init__()
-        config = config or ObjectNetConfig()
-        self.config = config
-        self.trunk = ResNetTrunk(config.backbone, backbone_weights)
+        self.crop_size = crop_size
+        self.trunk = ResNetTrunk(backbone, backbone_weights)
         if self.trunk.out_channels * 4 != FEATURE_DIM:
             raise ValueError(
-                f"{config.backbone}: ObjectNet needs a 512-channel trunk (resnet18/34)"
+                f"{backbone}: ObjectNet needs a 512-channel trunk (resnet18/34)"
             )
         self.pool = (
-            nn.AvgPool2d(7, stride=1)
-            if config.crop_size == 256
-            else nn.AdaptiveAvgPool2d(2)
+            nn.AvgPool2d(7, stride=1) if crop_size == 256 else nn.AdaptiveAvgPool2d(2)
         )
-        self.mask_encoder = MaskEncoder() if config.mask else None
-        self.relation = RelationNet(FEATURE_DIM) if config.relation else None
+        self.mask_encoder = MaskEncoder() if mask else None
+        self.relation = RelationNet(FEATURE_DIM) if relation else None
         self.box_encoder = None
-        if config.box_info:
-            info_dim = BOX_INFO_DIM + (FLOOR_INFO_DIM if config.floor_info else 0)
+        self.floor_info = box_info and floor_info
+        if box_info:
+            info_dim = BOX_INFO_DIM + (FLOOR_INFO_DIM if self.floor_info else 0)
             self.box_encoder = nn.Sequential(
                 nn.Linear(info_dim, 256), nn.ReLU(), nn.Linear(256, FEATURE_DIM)
             )
         in_dim = FEATURE_DIM + len(OBJECT_CATEGORIES)
-        hidden, dropout = config.head_hidden, config.dropout
-        self.size_head = _head(in_dim, 3, hidden, dropout)
-        self.yaw_head = _head(in_dim, 2 * YAW_BINS, hidden, dropout)
-        self.distance_head = _head(in_dim, 2 * DISTANCE_BINS, hidden, dropout)
-        self.offset_head = _head(in_dim, 2, hidden, dropout)
+        self.size_head = _head(in_dim, 3, head_hidden, dropout)
+        self.yaw_head = _head(in_dim, 2 * YAW_BINS, head_hidden, dropout)
+        self.distance_head = _head(in_dim, 2 * DISTANCE_BINS, head_hidden, dropout)
+        self.offset_head = _head(in_dim, 2, head_hidden, dropout)
 
     def forward(
         self,
@@ -169,7 +190,7 @@ class ObjectNet(nn.Module):
             if K is None:
                 raise ValueError("this ObjectNet uses box information; pass K")
             info = box_info(boxes2d.float(), K.float())
-            if self.config.floor_info:
+            if self.floor_info:
                 if world_from_camera is None:
                     raise ValueError(
                         "this ObjectNet uses floor information; pass the pose"
@@ -194,20 +215,36 @@ class ObjectNet(nn.Module):
         )
 
 
+def build_object_net(config: ObjectNetConfig) -> ObjectNet:
+    """The ObjectNet a config describes (``config`` kept on it for saving)."""
+    net = ObjectNet(
+        backbone=config.backbone,
+        crop_size=config.crop_size,
+        mask=config.mask,
+        relation=config.relation,
+        box_info=config.box_info,
+        floor_info=config.floor_info,
+        head_hidden=config.head_hidden,
+        dropout=config.dropout,
+    )
+    net.config = config
+    return net
+
+
 def object_net_inputs(
-    config: ObjectNetConfig,
+    net: ObjectNet,
     images: Tensor,
     boxes2d: Tensor,
     frames: Tensor,
     occlusion: Tensor | None,
 ) -> tuple[Tensor, Tensor | None]:
-    """Crops (channels-last) and, with ``mask``, occlusion-mask crops of
-    ``boxes2d``: the one preprocessing path of training, evaluation and
-    inference. ``occlusion`` is (K, H, W), needed only with ``mask``."""
-    crops = crop_images(images, boxes2d, frames, config.crop_size)
+    """Crops (channels-last) and, when ``net`` reads masks, occlusion-mask
+    crops of ``boxes2d``: the one preprocessing path of training, evaluation
+    and inference. ``occlusion`` is (K, H, W), needed only with masks."""
+    crops = crop_images(images, boxes2d, frames, net.crop_size)
     crops = crops.contiguous(memory_format=torch.channels_last)
-    if not config.mask:
+    if net.mask_encoder is None:
         return crops, None
     if occlusion is None:
         raise ValueError("this ObjectNet uses occlusion masks; pass them")
-    return crops, crop_masks(occlusion, boxes2d, config.crop_size)
+    return crops, crop_masks(occlusion, boxes2d, net.crop_size)

@@ -9,7 +9,13 @@ from humanscene.render.renderer import (
     View,
     gl_context,
 )
-from humanscene.render.views import object_mesh, overlay, scene_meshes, top_side_views
+from humanscene.render.views import (
+    comparison_row,
+    object_mesh,
+    overlay,
+    scene_meshes,
+    top_side_views,
+)
 
 __all__ = [
     "PATTERNS",
@@ -18,6 +24,7 @@ __all__ = [
     "RenderOutput",
     "Renderer",
     "View",
+    "comparison_row",
     "gl_context",
     "object_mesh",
     "overlay",

@@ -15,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+import moderngl
 import numpy as np
 
 # Surface patterns the fragment shader draws (RenderMesh.pattern).
@@ -112,8 +113,6 @@ def gl_context():
     """The process's shared headless moderngl context (EGL), made on first use."""
     global _CONTEXT
     if _CONTEXT is None:
-        import moderngl
-
         try:
             _CONTEXT = moderngl.create_standalone_context(backend="egl")
         except Exception as error:
@@ -259,8 +258,6 @@ class Renderer:
     """
 
     def __init__(self, width: int, height: int) -> None:
-        import moderngl
-
         self.width, self.height = width, height
         self.ctx = gl_context()
         self.program = self.ctx.program(

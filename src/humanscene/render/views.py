@@ -1,10 +1,14 @@
-"""Pictures of a Scene: meshes over the photo, and top and side views (paper Fig. 3)."""
+"""Pictures of a Scene: meshes over the photo, top and side views (the paper's
+Fig. 3), and rows comparing a reconstruction with its ground truth."""
 
 from __future__ import annotations
 
 import numpy as np
 import torch
+from PIL import Image
 
+from humanscene.body import load_body_model
+from humanscene.furniture import Furniture
 from humanscene.geometry.boxes import BOX_FACES
 from humanscene.render.renderer import Light, Renderer, RenderMesh, View
 from humanscene.scene import Scene, SceneObject
@@ -28,8 +32,6 @@ def object_mesh(obj: SceneObject) -> tuple[np.ndarray, np.ndarray]:
     transform[:3, :3] = obj.box.rotation.double().numpy()
     transform[:3, 3] = obj.box.center.double().numpy()
     if obj.params.get("parts"):
-        from humanscene.synth.furniture import Furniture
-
         piece = Furniture.from_params(
             obj.category, obj.box.size.double().numpy(), obj.params
         )
@@ -53,8 +55,6 @@ def scene_meshes(scene: Scene, body=None) -> list[RenderMesh]:
         meshes.append(RenderMesh(vertices, faces, color, i))
     for j, human in enumerate(scene.humans):
         if body is None:
-            from humanscene.body import load_body_model
-
             body = load_body_model(human.body_model)
         with torch.no_grad():
             out = body(human.pose[None], human.shape[None], human.transl[None])
@@ -138,3 +138,28 @@ def top_side_views(
         out = renderer.render([floor, *meshes], view, light)
         images.append(np.where((out.depth > 0)[..., None], out.color, BACKGROUND))
     return np.concatenate(images, axis=1).astype(np.uint8)
+
+
+def comparison_row(
+    image: np.ndarray, pred: Scene, truth: Scene, body=None, height: int = 160
+) -> np.ndarray:
+    """One row of a qualitative sheet, ``height`` pixels tall: the image, the
+    prediction over it, the prediction's top and side views, the truth's.
+
+    Returns:
+        (height, W, 3) uint8.
+    """
+    meshes = scene_meshes(pred, body)
+    view = View.from_camera(pred.camera)
+    renderer = Renderer(pred.camera.width, pred.camera.height)
+    tiles = [
+        image,
+        overlay(image, meshes, view, renderer=renderer),
+        top_side_views(pred, meshes),
+        top_side_views(truth, scene_meshes(truth, body)),
+    ]
+    resized = []
+    for tile in tiles:
+        width = round(tile.shape[1] * height / tile.shape[0])
+        resized.append(np.asarray(Image.fromarray(tile).resize((width, height))))
+    return np.concatenate(resized, axis=1)

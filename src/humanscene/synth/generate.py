@@ -27,10 +27,15 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from PIL import Image
+from tqdm import tqdm
 
+from humanscene.body import load_body_model
+from humanscene.constants import interaction_kind
 from humanscene.errors import InputError
 from humanscene.files import umask, write_atomic
-from humanscene.geometry.transforms import projected_box
+from humanscene.geometry.transforms import projected_box, transform_points
+from humanscene.render.renderer import Light, Renderer, View
 from humanscene.scene import Human, Scene, SceneObject
 from humanscene.synth.meshes import (
     face_groups,
@@ -39,7 +44,6 @@ from humanscene.synth.meshes import (
     room_meshes,
 )
 from humanscene.synth.people import (
-    INTERACTIONS,
     Person,
     Placer,
     feasible_interactions,
@@ -122,8 +126,6 @@ class RoomRenderer:
     """Renders one room's frames: the room's meshes are built once."""
 
     def __init__(self, room: Room, body, renderer) -> None:
-        from humanscene.render.renderer import Light, View
-
         self.room, self.body, self.renderer = room, body, renderer
         self.meshes = room_meshes(room)
         self.view = View.from_camera(room.camera)
@@ -151,10 +153,7 @@ class RoomRenderer:
         k = camera.K.double()
 
         def image_box(vertices: np.ndarray, faces: np.ndarray) -> torch.Tensor | None:
-            cam = (
-                torch.from_numpy(vertices) @ camera_from_world[:3, :3].T
-                + camera_from_world[:3, 3]
-            )
+            cam = transform_points(camera_from_world, torch.from_numpy(vertices))
             return projected_box(
                 cam, torch.from_numpy(faces), k, camera.width, camera.height
             )
@@ -187,7 +186,7 @@ class RoomRenderer:
         support = keep.index(person.support) if person.support in keep else None
         meta = {
             **meta,
-            "interaction_kind": INTERACTIONS[person.interaction],
+            "interaction_kind": interaction_kind(person.interaction),
             "support": "floor" if person.support < 0 else support,
             "support_room_index": person.support,
         }
@@ -275,8 +274,6 @@ def save_npz(path: Path, **arrays: np.ndarray) -> None:
 
 def write_frame(folder: Path, frame: Frame) -> None:
     """Write a frame folder whole: into a temporary folder, then renamed."""
-    from PIL import Image
-
     folder.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}."))
     try:
@@ -363,11 +360,6 @@ def run_synth(
     Returns:
         Counts: ``frames``, ``rooms``, ``attempts``, ``rejections`` (by reason).
     """
-    from tqdm import tqdm
-
-    from humanscene.body import load_body_model
-    from humanscene.render.renderer import Renderer
-
     if config.rooms < 1 or config.frames_per_room < 1:
         raise InputError("--rooms and --frames-per-room must be at least 1")
     if not (32 <= config.width <= 4096 and 32 <= config.height <= 4096):

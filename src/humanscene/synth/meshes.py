@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from humanscene.furniture import Furniture
 from humanscene.render.renderer import RenderMesh
-from humanscene.synth.furniture import Furniture
 from humanscene.synth.room import WALL_HEIGHT, Room
 
 _MATERIAL_PATTERN = {"frame": ("wood", 5.0), "soft": ("fabric", 3.0)}

@@ -19,9 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from humanscene.constants import CONTACT_TOLERANCE_M
+from humanscene.constants import CONTACT_TOLERANCE_M, INTERACTIONS
 from humanscene.geometry.boxes import Box3D
+from humanscene.geometry.rotations import rotation_z
 from humanscene.geometry.sdf import box_signed_distance
+from humanscene.geometry.transforms import project
 from humanscene.scene import Camera
 from humanscene.synth import poses
 from humanscene.synth.furniture import Placed
@@ -34,19 +36,8 @@ MIN_IN_VIEW = 0.97  # share of body vertices that must project into the image
 HAIR_NAPE = 0.03  # metres above the head's lowest vertex where hair starts behind
 HAIR_CROWN = 0.05  # metres below the crown where it starts in front (the hairline)
 
-# Interactions, what they need, and their coarse kind (for per-interaction tables).
-INTERACTIONS: dict[str, str] = {
-    "stand": "stand",
-    "walk": "stand",
-    "sit_chair": "sit",
-    "sit_sofa": "sit",
-    "sit_bed": "sit",
-    "lie_bed": "lie",
-    "lie_sofa": "lie",
-    "touch_table": "touch",
-    "lean_table": "touch",
-}
 _EDGE_NORMALS = np.array([[0, -1], [0, 1], [1, 0], [-1, 0]], float)
+# What each interaction needs in the room (the rest need only the floor).
 _NEEDS = {
     "sit_chair": ("chair",),
     "sit_sofa": ("sofa",),
@@ -94,8 +85,8 @@ def sample_shape(rng: np.random.Generator) -> np.ndarray:
 
 
 def _yaw_matrix(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    """``Rz(yaw)`` as a float64 array."""
+    return rotation_z(torch.tensor(float(yaw), dtype=torch.float64)).numpy()
 
 
 class Placer:
@@ -163,13 +154,10 @@ class Placer:
         return self.solids[torch.from_numpy(overlap)]
 
     def _in_view(self, vertices: np.ndarray, camera: Camera) -> bool:
-        cam = camera.to_camera(torch.from_numpy(vertices).float()).numpy()
-        k = camera.K.numpy()
-        z = np.maximum(cam[:, 2], 1e-6)
-        u = k[0, 0] * cam[:, 0] / z + k[0, 2]
-        v = k[1, 1] * cam[:, 1] / z + k[1, 2]
+        cam = camera.to_camera(torch.from_numpy(vertices).float())
+        u, v = project(cam, camera.K).numpy().T
         inside = (
-            (cam[:, 2] > 0.3)
+            (cam[:, 2].numpy() > 0.3)
             & (u >= 0)
             & (u < camera.width)
             & (v >= 0)

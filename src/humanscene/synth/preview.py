@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
+from PIL import Image, ImageDraw
 
 from humanscene.errors import InputError
 from humanscene.files import write_atomic
@@ -25,8 +27,6 @@ def frame_folders(root: Path) -> list[Path]:
 
 def draw_boxes(image: np.ndarray, scene: Scene) -> np.ndarray:
     """The image with every object's and person's 2D box and label drawn."""
-    from PIL import Image, ImageDraw
-
     canvas = Image.fromarray(image)
     draw = ImageDraw.Draw(canvas)
     items = [(o.category, o.box2d) for o in scene.objects]
@@ -47,10 +47,6 @@ def write_preview(
     Returns:
         The PNG path (default ``<root>/preview.png``).
     """
-    import io
-
-    from PIL import Image
-
     root = Path(root)
     folders = frame_folders(root)
     if not folders:

@@ -21,9 +21,10 @@ import numpy as np
 import shapely
 import torch
 
+from humanscene.furniture import make_furniture
 from humanscene.geometry.boxes import Box3D
 from humanscene.scene import Camera
-from humanscene.synth.furniture import Placed, make_furniture
+from humanscene.synth.furniture import Placed
 
 WALL_HEIGHT = 2.6
 WALL_THICKNESS = 0.1

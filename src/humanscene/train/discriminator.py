@@ -7,8 +7,9 @@ and gives users a plausibility scorer; the paper's adversarial training uses
 predictions as the fakes instead (ObjectNet and HumanNet).
 
 Outputs in the run folder: ``discriminator.pt`` (weights, degree histogram and
-config; load it with :func:`load_discriminator`), ``config.json``,
-``metrics.json`` and ``auc.md``, and Lightning's CSV and TensorBoard logs.
+config; read it with :func:`humanscene.models.discriminator.load_discriminator`),
+``config.json``, ``metrics.json`` and ``auc.md``, and Lightning's CSV and
+TensorBoard logs.
 """
 
 from __future__ import annotations
@@ -20,23 +21,30 @@ from pathlib import Path
 import lightning as L
 import numpy as np
 import torch
+from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from torch import Tensor
 from torch_geometric.data import Batch, Data
 
-from humanscene.config import DiscriminatorTrainConfig, from_dict, save_config, to_dict
-from humanscene.constants import CONTACT_SEGMENTS, NODE_TYPES
-from humanscene.errors import InputError
-from humanscene.files import read_torch_file, write_atomic
+from humanscene.body import load_body_model
+from humanscene.body.segments import person_segment_boxes
+from humanscene.config import DiscriminatorTrainConfig, save_config
+from humanscene.constants import CONTACT_SEGMENTS
+from humanscene.data.synth import SynthDataset
+from humanscene.files import write_atomic
 from humanscene.geometry.boxes import Box3D
 from humanscene.graph.scene_graph import (
-    NODE_DIM,
     build_scene_graph,
     degree_histogram,
+    node_dim,
     node_type_ids,
-    person_segment_boxes,
 )
 from humanscene.losses.adversarial import discriminator_loss
-from humanscene.models.discriminator import GraphDiscriminator
+from humanscene.metrics.report import auc_markdown
+from humanscene.models.discriminator import (
+    GraphDiscriminator,
+    build_discriminator,
+    save_discriminator,
+)
 from humanscene.train.corruptions import (
     CORRUPTIONS,
     corrupt,
@@ -76,11 +84,6 @@ def make_graph(item: SceneBoxes, boxes: Box3D, graph) -> Data:
     )
 
 
-def node_dim(graph) -> int:
-    """Node feature size for a graph config: 24, plus the type one-hot if enabled."""
-    return NODE_DIM + (len(NODE_TYPES) if graph.node_type else 0)
-
-
 class DiscriminatorModule(L.LightningModule):
     """Real ground truth (label 1) against corrupted copies (label 0).
 
@@ -92,8 +95,8 @@ class DiscriminatorModule(L.LightningModule):
     def __init__(self, config: DiscriminatorTrainConfig, deg: Tensor) -> None:
         super().__init__()
         self.config = config
-        self.model = GraphDiscriminator(
-            deg, node_dim(config.graph), config=config.model
+        self.model = build_discriminator(
+            config.model, deg, node_dim(config.graph.node_type)
         )
         # the compiled module shares the model's parameters; the model is saved
         self.net = (
@@ -205,22 +208,6 @@ def evaluate(
     }
 
 
-def auc_table_markdown(metrics: dict) -> str:
-    """The AUC table as Markdown, one row per corruption kind."""
-    units = {
-        "penetration": "m",
-        "floating": "m",
-        "overlap": "m",
-        "yaw": "deg",
-        "scale": "x",
-    }
-    lines = ["| corruption | magnitude | ROC AUC |", "|---|---|---|"]
-    for kind, row in metrics["auc"].items():
-        for magnitude, auc in row.items():
-            lines.append(f"| {kind} | {magnitude} {units.get(kind, '')} | {auc:.3f} |")
-    return "\n".join(lines) + "\n"
-
-
 def run_train_discriminator(
     data: str | Path,
     out: str | Path,
@@ -228,12 +215,6 @@ def run_train_discriminator(
     progress: bool = True,
 ) -> dict:
     """Train on the training rooms, pick nothing on the test rooms, report AUC there."""
-    import lightning as L
-    from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
-
-    from humanscene.body import load_body_model
-    from humanscene.data.synth import SynthDataset
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(config.seed)
@@ -276,50 +257,5 @@ def run_train_discriminator(
     )
     metrics["train_frames"] = len(splits["train"])
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=1))
-    write_atomic(out / "auc.md", auc_table_markdown(metrics))
+    write_atomic(out / "auc.md", auc_markdown(metrics))
     return metrics
-
-
-def save_discriminator(
-    model: GraphDiscriminator, config: DiscriminatorTrainConfig, path: Path
-) -> None:
-    """Weights, degree histogram and config in one file (loads with weights_only)."""
-    import io
-
-    buffer = io.BytesIO()
-    torch.save(
-        {
-            "state_dict": model.state_dict(),
-            "deg": model.deg,
-            "node_dim": model.node_dim,
-            "config": json.dumps(to_dict(config)),
-        },
-        buffer,
-    )
-    write_atomic(path, buffer.getvalue())
-
-
-def load_discriminator(
-    path: str | Path,
-) -> tuple[GraphDiscriminator, DiscriminatorTrainConfig]:
-    """A discriminator saved by ``humanscene train discriminator`` (no code runs)."""
-    path = Path(path)
-    data = read_torch_file(path)
-    try:
-        config = from_dict(DiscriminatorTrainConfig, json.loads(data["config"]))
-        model = GraphDiscriminator(
-            data["deg"], int(data["node_dim"]), config=config.model
-        )
-        model.load_state_dict(data["state_dict"])
-    except (
-        KeyError,
-        TypeError,
-        RuntimeError,
-        ValueError,
-        json.JSONDecodeError,
-    ) as error:
-        raise InputError(
-            f"{path}: not a discriminator checkpoint of this humanscene ({error})"
-        ) from None
-    model.eval()
-    return model, config

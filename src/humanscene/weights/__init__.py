@@ -19,6 +19,8 @@ import json
 from pathlib import Path
 
 import torch
+from safetensors import safe_open
+from safetensors.torch import save
 from torch import Tensor
 
 from humanscene.errors import InputError
@@ -68,8 +70,6 @@ def unpack(tensors: dict[str, Tensor]) -> dict[str, Tensor]:
 
 def save_compact(state_dict: dict[str, Tensor], config: dict, path: Path) -> Path:
     """Write ``state_dict`` and its network ``config`` (a dict) compactly."""
-    from safetensors.torch import save
-
     metadata = {"format": FORMAT, "config": json.dumps(config)}
     return write_atomic(path, save(pack(state_dict), metadata=metadata))
 
@@ -77,8 +77,6 @@ def save_compact(state_dict: dict[str, Tensor], config: dict, path: Path) -> Pat
 def load_compact(path: Path) -> dict:
     """``{"state_dict", "config"}`` of a compact file, like a torch checkpoint's
     (the config as a JSON string); errors name the file."""
-    from safetensors import safe_open
-
     try:
         with safe_open(str(path), framework="pt") as f:
             metadata = f.metadata() or {}

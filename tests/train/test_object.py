@@ -5,23 +5,19 @@ import torch
 
 from humanscene.cli import main
 from humanscene.config import ObjectTrainConfig, apply_overrides
+from humanscene.data.frames import ObjectFrames, collate_objects
 from humanscene.errors import InputError
-from humanscene.graph import degree_histogram
-from humanscene.train.object import (
-    ObjectFrames,
-    ObjectModule,
-    collate,
-    load_object_net,
-    network_inputs,
-    run_train_object,
-)
-from humanscene.train.shared import frame_graphs, generator_term
+from humanscene.graph import degree_histogram, frame_graphs
+from humanscene.models.checkpoints import load_object_net
+from humanscene.models.object_net import object_net_inputs
+from humanscene.train.adversarial import generator_term
+from humanscene.train.object import ObjectModule, run_train_object
 
 TINY = [
     "model.backbone=resnet18",
     "model.crop_size=64",
     "precision=32",
-    "frames_per_batch=3",
+    "batch_size=3",
 ]
 
 
@@ -38,7 +34,7 @@ def test_a_few_steps_on_one_batch_lower_the_loss(frames):
     torch.manual_seed(0)
     # no dropout: every step sees the same loss function (batch norm in train mode)
     module = ObjectModule(tiny("model.mask=true", "model.dropout=0"))
-    batch = collate([frames[i] for i in range(3)])
+    batch = collate_objects([frames[i] for i in range(3)])
     optimizer = torch.optim.Adam(module.net.parameters(), lr=1e-4)  # the paper's
     module.net.train()
     losses = []
@@ -52,20 +48,19 @@ def test_a_few_steps_on_one_batch_lower_the_loss(frames):
 
 
 def test_mask_switch_feeds_occlusion_masks(frames):
-    batch = collate([frames[0]])
+    batch = collate_objects([frames[0]])
     plain, masked = ObjectModule(tiny()), ObjectModule(tiny("model.mask=true"))
-    assert network_inputs(plain.net, batch, batch.boxes2d)[1] is None
-    masks = network_inputs(masked.net, batch, batch.boxes2d)[1]
+    args = batch.images, batch.boxes2d, batch.frames, batch.occlusion
+    assert object_net_inputs(plain.net, *args)[1] is None
+    masks = object_net_inputs(masked.net, *args)[1]
     assert masks.shape == (len(batch.boxes2d), 1, 64, 64) and masks.max() > 0
     assert plain.net.mask_encoder is None and masked.net.mask_encoder is not None
 
 
 def test_gan_switch_adds_a_generator_gradient(frames):
-    batch = collate([frames[i] for i in range(3)])
-    graphs = frame_graphs(
-        batch.gt, batch.frames, batch.categories, batch.human, ObjectTrainConfig().graph
-    )
-    with_gan = ObjectModule(tiny("gan=true"), degree_histogram(graphs))
+    batch = collate_objects([frames[i] for i in range(3)])
+    graphs = frame_graphs(batch.gt, batch.frames, batch.categories, batch.human)
+    with_gan = ObjectModule(tiny("gan=true"), deg=degree_histogram(graphs))
     assert (
         with_gan.discriminator is not None
         and ObjectModule(tiny()).discriminator is None
@@ -80,6 +75,15 @@ def test_gan_switch_adds_a_generator_gradient(frames):
     assert not torch.allclose(with_gan.net.size_head[-1].weight.grad, plain_grad)
 
 
+def test_a_tiny_run_trains_saves_and_evaluates(synth_root, tmp_path):
+    metrics = run_train_object(synth_root, tmp_path, tiny("epochs=1"), progress=False)
+    assert metrics["epochs_run"] == 1 and metrics["objects"] > 0
+    assert 0 <= metrics["iou3d"] <= 1 and metrics["people"] == 0
+    assert load_object_net(tmp_path / "objectnet.pt").crop_size == 64
+    assert (tmp_path / "checkpoints" / "last.ckpt").exists()
+
+
+@pytest.mark.slow
 def test_a_short_run_resumes_and_reloads(synth_root, tmp_path, capsys):
     config = tiny("epochs=1", "gan=true", "model.mask=true", "schedule=cosine")
     metrics = run_train_object(synth_root, tmp_path, config, progress=False)

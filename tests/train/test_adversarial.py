@@ -2,7 +2,7 @@ import pytest
 import torch
 
 from humanscene.errors import InputError
-from humanscene.train.shared import network_schedule
+from humanscene.train.adversarial import network_schedule
 
 
 def rates(schedule, total, warmup, steps):

@@ -7,13 +7,11 @@ from torch_geometric.data import Batch
 from humanscene.cli import main
 from humanscene.config import DiscriminatorTrainConfig, apply_overrides
 from humanscene.errors import InputError
+from humanscene.geometry import Box3D
 from humanscene.graph import build_scene_graph
+from humanscene.models.discriminator import load_discriminator
 from humanscene.train.corruptions import CORRUPTIONS
-from humanscene.train.discriminator import (
-    load_discriminator,
-    roc_auc,
-    run_train_discriminator,
-)
+from humanscene.train.discriminator import roc_auc, run_train_discriminator
 
 
 def test_roc_auc_hand_computed():
@@ -22,9 +20,16 @@ def test_roc_auc_hand_computed():
     assert float(roc_auc(torch.tensor([1.0]), torch.tensor([1.0]))) == 0.5
 
 
-def test_a_short_run_writes_its_outputs_and_reloads(synth_root, tmp_path):
+@pytest.mark.parametrize(
+    "settings",
+    [
+        pytest.param(["epochs=1", "compile=false"], id="tiny"),
+        pytest.param(["epochs=2"], marks=pytest.mark.slow, id="compiled"),
+    ],
+)
+def test_a_short_run_writes_its_outputs_and_reloads(synth_root, tmp_path, settings):
     config = apply_overrides(
-        DiscriminatorTrainConfig(), ["epochs=2", "batch_size=4", "eval_copies=1"]
+        DiscriminatorTrainConfig(), [*settings, "batch_size=4", "eval_copies=1"]
     )
     metrics = run_train_discriminator(synth_root, tmp_path, config, progress=False)
     assert set(metrics["auc"]) == set(CORRUPTIONS)
@@ -38,9 +43,7 @@ def test_a_short_run_writes_its_outputs_and_reloads(synth_root, tmp_path):
     model, loaded = load_discriminator(tmp_path / "discriminator.pt")
     assert loaded == config
     graph = build_scene_graph(
-        __import__("humanscene").Box3D.from_yaw(
-            torch.zeros(9, 3), torch.ones(9, 3), torch.zeros(9)
-        )
+        Box3D.from_yaw(torch.zeros(9, 3), torch.ones(9, 3), torch.zeros(9))
     )
     assert model(Batch.from_data_list([graph])).shape == (1,)
 

@@ -5,16 +5,12 @@ import torch
 
 from humanscene.cli import main
 from humanscene.config import HumanTrainConfig, apply_overrides
+from humanscene.data.frames import HumanFrames, collate_people
 from humanscene.errors import InputError
-from humanscene.graph import degree_histogram
-from humanscene.train.human import (
-    HumanFrames,
-    HumanModule,
-    collate,
-    load_human_net,
-    run_train_human,
-)
-from humanscene.train.shared import frame_graphs, generator_term
+from humanscene.graph import degree_histogram, frame_graphs
+from humanscene.models.checkpoints import load_human_net
+from humanscene.train.adversarial import generator_term
+from humanscene.train.human import HumanModule, crop_keypoints, run_train_human
 
 TINY = [
     "model.backbone=resnet18",
@@ -36,20 +32,13 @@ def tiny(*extra) -> HumanTrainConfig:
     return apply_overrides(HumanTrainConfig(), [*TINY, *extra])
 
 
-def test_frames_carry_the_person(frames):
-    item = frames[0]
-    assert item["pose"].shape == (24, 3, 3) and item["shape"].shape == (6,)
-    assert item["kind"] in ("stand", "sit", "lie", "touch")
-    assert item["occlusion"].shape[1:] == (0, 0)  # masks are not read
-
-
 @pytest.mark.parametrize(
     "extra", [[], ["loss_frame=body", "lambda_translation=1"]], ids=["paper", "ours"]
 )
 def test_a_few_steps_on_one_batch_lower_the_loss(frames, anny_body, extra):
     torch.manual_seed(0)
     module = HumanModule(tiny("model.dropout=0", *extra), anny_body)
-    batch = collate([frames[i] for i in range(3)])
+    batch = collate_people([frames[i] for i in range(3)])
     optimizer = torch.optim.Adam(module.net.parameters(), lr=module.config.lr)
     module.net.train()
     losses = []
@@ -87,12 +76,9 @@ def test_body_frame_terms_ignore_the_root_rotation(anny_body, rng):
 
 
 def test_adversarial_gradient_reaches_the_regressor(frames, anny_body):
-    batch = collate([frames[i] for i in range(3)])
+    batch = collate_people([frames[i] for i in range(3)])
     objects = batch.objects
-    graphs = frame_graphs(
-        objects.gt, objects.frames, objects.categories, objects.human,
-        HumanTrainConfig().graph,
-    )  # fmt: skip
+    graphs = frame_graphs(objects.gt, objects.frames, objects.categories, objects.human)
     module = HumanModule(tiny("gan=true"), anny_body, degree_histogram(graphs))
     assert module.discriminator is not None
     assert HumanModule(tiny(), anny_body).discriminator is None
@@ -105,6 +91,27 @@ def test_adversarial_gradient_reaches_the_regressor(frames, anny_body):
     assert module.net.trunk.stem[0].weight.grad.abs().sum() > 0
 
 
+def test_crop_keypoints_map_the_crop_onto_minus_one_to_one():
+    K = torch.tensor([[[100.0, 0, 50], [0, 100, 50], [0, 0, 1]]])
+    crop = torch.tensor([[30.0, 30, 70, 70]])
+    # points at depth 2 whose pixels are the crop's corners and centre
+    pixels = torch.tensor([[30.0, 30], [70, 70], [50, 50]])
+    points = torch.cat([(pixels - 50) / 100 * 2, torch.full((3, 1), 2.0)], dim=1)
+    out = crop_keypoints(points[None], K, crop)
+    assert torch.allclose(out[0], torch.tensor([[-1.0, -1], [1, 1], [0, 0]]))
+    behind = crop_keypoints(torch.tensor([[[0.0, 0, -1]]]), K, crop)
+    assert torch.isfinite(behind).all()  # depths clamp at 10 cm
+
+
+def test_a_tiny_run_trains_saves_and_evaluates(synth_root, tmp_path):
+    metrics = run_train_human(synth_root, tmp_path, tiny("epochs=1"), progress=False)
+    assert metrics["epochs_run"] == 1 and metrics["people"] > 0
+    assert metrics["mpjpe"] > 0 and 0 <= metrics["non_collision"] <= 1
+    assert load_human_net(tmp_path / "humannet.pt").crop_size == 64
+    assert "| all |" in (tmp_path / "metrics.md").read_text()
+
+
+@pytest.mark.slow
 def test_a_short_run_resumes_reloads_and_evaluates(synth_root, tmp_path, capsys):
     config = tiny("epochs=1", "gan=true")
     metrics = run_train_human(synth_root, tmp_path, config, progress=False)
@@ -120,7 +127,7 @@ def test_a_short_run_resumes_reloads_and_evaluates(synth_root, tmp_path, capsys)
     )  # fmt: skip
     assert resumed["epochs_run"] == 2
     net = load_human_net(tmp_path / "humannet.pt")
-    assert net.config.crop_size == 64
+    assert net.config.crop_size == 64 and net.crop_size == 64
     out = tmp_path / "eval"
     args = ["eval", "human", "--data", str(synth_root), "--split", "test"]
     assert (

@@ -1,0 +1,188 @@
+"""A dataset split as network inputs: one dict per frame, batches of frames,
+and their loaders (for training and for evaluating one network).
+
+:class:`ObjectFrames` gives a frame's image, its objects' 2D boxes,
+categories, occlusion masks, camera and true 3D boxes, and its person's
+true contact-segment boxes (for the graph discriminator); :class:`HumanFrames`
+adds the person's box, body and interaction kind.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from humanscene.body.segments import person_segment_boxes
+from humanscene.constants import interaction_kind
+from humanscene.data.crops import image_tensor, occlusion_masks
+from humanscene.data.detections import category_ids
+from humanscene.data.images import read_rgb
+from humanscene.data.synth import SynthDataset, read_masks
+from humanscene.geometry.boxes import Box3D
+
+
+@dataclass
+class ObjectBatch:
+    """The objects of B frames, ready for ObjectNet.
+
+    ``frames`` maps each of the K objects to its frame; camera tensors are per
+    object; ``human`` holds each frame's 7 contact-segment boxes (B, 7).
+    """
+
+    images: Tensor  # (B, 3, H, W) in [0, 1]
+    boxes2d: Tensor  # (K, 4)
+    categories: Tensor  # (K,)
+    frames: Tensor  # (K,)
+    occlusion: Tensor  # (K, H, W) bool
+    K: Tensor  # (K, 3, 3)
+    world_from_camera: Tensor  # (K, 4, 4)
+    gt: Box3D  # (K,)
+    human: Box3D  # (B, 7)
+
+    def to(self, device) -> ObjectBatch:
+        tensors = ("images", "boxes2d", "categories", "frames", "occlusion", "K")
+        return ObjectBatch(
+            *(getattr(self, name).to(device) for name in tensors),
+            self.world_from_camera.to(device),
+            self.gt.to(device),
+            self.human.to(device),
+        )
+
+
+@dataclass
+class HumanBatch:
+    """B frames with one person each, and the frames' objects."""
+
+    objects: ObjectBatch
+    person_boxes: Tensor  # (B, 4)
+    K: Tensor  # (B, 3, 3)
+    world_from_camera: Tensor  # (B, 4, 4)
+    pose: Tensor  # (B, J, 3, 3) world frame
+    shape: Tensor  # (B, S)
+    transl: Tensor  # (B, 3) world root
+    kinds: list[str]
+
+    def to(self, device) -> HumanBatch:
+        names = ("person_boxes", "K", "world_from_camera", "pose", "shape", "transl")
+        return HumanBatch(
+            self.objects.to(device),
+            *(getattr(self, n).to(device) for n in names),
+            self.kinds,
+        )
+
+
+class ObjectFrames(torch.utils.data.Dataset):
+    """A split of a humanscene dataset as ObjectNet inputs (one dict per frame).
+
+    Frames without objects or without exactly one person are left out. The
+    person's contact-segment boxes come from the true body and are computed
+    once here. ``occlusion=False`` skips reading the masks (an empty
+    (K, 0, 0) tensor stands in).
+    """
+
+    def __init__(
+        self,
+        root,
+        split: str,
+        body,
+        segment_method: str = "plane",
+        occlusion: bool = True,
+    ) -> None:
+        self.occlusion = occlusion
+        self.data = SynthDataset(root, split)
+        scenes = [self.data.scene(i) for i in range(len(self.data))]
+        keep = [i for i, s in enumerate(scenes) if s.objects and len(s.humans) == 1]
+        self.indices, self.scenes = keep, [scenes[i] for i in keep]
+        self.human = person_segment_boxes(self.scenes, body, segment_method)
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+    def __getitem__(self, i: int) -> dict:
+        scene = self.scenes[i]
+        folder = self.data.frames[self.indices[i]]
+        count = len(scene.objects)
+        if self.occlusion:
+            visible, amodal = read_masks(folder / "masks.npz", count + 1)
+            occlusion = occlusion_masks(amodal[:-1], visible[-1])
+        else:
+            occlusion = torch.zeros(count, 0, 0, dtype=torch.bool)
+        return {
+            "image": image_tensor(
+                torch.from_numpy(read_rgb(folder / "rgb.png").copy())
+            ),
+            "boxes2d": torch.stack([o.box2d for o in scene.objects]),
+            "categories": category_ids([o.category for o in scene.objects]),
+            "occlusion": occlusion,
+            "K": scene.camera.K,
+            "world_from_camera": scene.camera.world_from_camera,
+            "gt": Box3D.stack([o.box for o in scene.objects]),
+            "human": self.human[i],
+        }
+
+
+class HumanFrames(ObjectFrames):
+    """A split as HumanNet inputs: ObjectNet's frame dict (without occlusion
+    masks) plus the person's box, body parameters and interaction kind."""
+
+    def __init__(self, root, split: str, body, segment_method: str = "plane") -> None:
+        super().__init__(root, split, body, segment_method, occlusion=False)
+
+    def __getitem__(self, i: int) -> dict:
+        item = super().__getitem__(i)
+        person = self.scenes[i].humans[0]
+        item.update(
+            person_box=person.box2d,
+            pose=person.pose,
+            shape=person.shape,
+            transl=person.transl,
+            kind=interaction_kind(person.interaction),
+        )
+        return item
+
+
+def collate_objects(frames: list[dict]) -> ObjectBatch:
+    """An :class:`ObjectBatch` of :class:`ObjectFrames` items."""
+    counts = [len(f["boxes2d"]) for f in frames]
+    pairs = list(zip(frames, counts, strict=True))
+    return ObjectBatch(
+        images=torch.stack([f["image"] for f in frames]),
+        boxes2d=torch.cat([f["boxes2d"] for f in frames]),
+        categories=torch.cat([f["categories"] for f in frames]),
+        frames=torch.repeat_interleave(torch.arange(len(frames)), torch.tensor(counts)),
+        occlusion=torch.cat([f["occlusion"] for f in frames]),
+        K=torch.cat([f["K"].expand(n, 3, 3) for f, n in pairs]),
+        world_from_camera=torch.cat(
+            [f["world_from_camera"].expand(n, 4, 4) for f, n in pairs]
+        ),
+        gt=Box3D.cat([f["gt"] for f in frames]),
+        human=Box3D.stack([f["human"] for f in frames]),
+    )
+
+
+def collate_people(frames: list[dict]) -> HumanBatch:
+    """A :class:`HumanBatch` of :class:`HumanFrames` items."""
+    return HumanBatch(
+        objects=collate_objects(frames),
+        person_boxes=torch.stack([f["person_box"] for f in frames]),
+        K=torch.stack([f["K"] for f in frames]),
+        world_from_camera=torch.stack([f["world_from_camera"] for f in frames]),
+        pose=torch.stack([f["pose"] for f in frames]),
+        shape=torch.stack([f["shape"] for f in frames]),
+        transl=torch.stack([f["transl"] for f in frames]),
+        kinds=[f["kind"] for f in frames],
+    )
+
+
+def frame_loader(
+    frames: ObjectFrames, batch: int, shuffle: bool = False, seed: int = 0
+) -> torch.utils.data.DataLoader:
+    """Batches of :class:`ObjectFrames` or :class:`HumanFrames` (collated to
+    their batch type) in a seeded order."""
+    collate = collate_people if isinstance(frames, HumanFrames) else collate_objects
+    return torch.utils.data.DataLoader(
+        frames, batch_size=batch, shuffle=shuffle, collate_fn=collate,
+        generator=torch.Generator().manual_seed(seed),
+    )  # fmt: skip

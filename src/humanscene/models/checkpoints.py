@@ -1,0 +1,72 @@
+"""Network files: the weights with the config that built the network, in one
+file read without running code (``torch.load(weights_only=True)``, or the
+compact ``.safetensors`` format of :mod:`humanscene.weights`)."""
+
+from __future__ import annotations
+
+import io
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from humanscene.config import HumanNetConfig, ObjectNetConfig, saved_config, to_dict
+from humanscene.errors import InputError
+from humanscene.files import read_torch_file, write_atomic
+from humanscene.models.human_net import HumanNet, build_human_net
+from humanscene.models.object_net import ObjectNet, build_object_net
+from humanscene.weights import HUMAN_WEIGHTS, OBJECT_WEIGHTS, load_compact, shipped
+
+
+def save_network(net: nn.Module, config, path: str | Path) -> Path:
+    """Weights and the network's config in one file, loadable with ``weights_only``."""
+    buffer = io.BytesIO()
+    torch.save(
+        {"state_dict": net.state_dict(), "config": json.dumps(to_dict(config))}, buffer
+    )
+    return write_atomic(path, buffer.getvalue())
+
+
+def read_network_file(path: str | Path) -> dict:
+    """``{"state_dict", "config"}`` of a file written by :func:`save_network` or
+    packed compactly (``.safetensors``); the config as a JSON string."""
+    path = Path(path)
+    if path.suffix == ".safetensors":
+        return load_compact(path)
+    return read_torch_file(path)
+
+
+def load_network(path: str | Path, config_cls, build: Callable, what: str):
+    """A network saved by :func:`save_network` (or packed compactly):
+    ``build(config)`` makes it, then the weights are loaded. Errors name the file."""
+    path = Path(path)
+    data = read_network_file(path)
+    try:
+        net = build(saved_config(config_cls, json.loads(data["config"])))
+        net.load_state_dict(data["state_dict"])
+    except (
+        KeyError,
+        TypeError,
+        RuntimeError,
+        ValueError,
+        InputError,
+        json.JSONDecodeError,
+    ) as error:
+        raise InputError(
+            f"{path}: not a {what} checkpoint of this humanscene ({error})"
+        ) from None
+    return net.eval()
+
+
+def load_object_net(path: str | Path | None = None) -> ObjectNet:
+    """An ObjectNet saved with its config; the shipped weights when ``path`` is None."""
+    path = shipped(OBJECT_WEIGHTS) if path is None else path
+    return load_network(path, ObjectNetConfig, build_object_net, "ObjectNet")
+
+
+def load_human_net(path: str | Path | None = None) -> HumanNet:
+    """A HumanNet saved with its config; the shipped weights when ``path`` is None."""
+    path = shipped(HUMAN_WEIGHTS) if path is None else path
+    return load_network(path, HumanNetConfig, build_human_net, "HumanNet")

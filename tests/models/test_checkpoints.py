@@ -1,0 +1,41 @@
+import pytest
+import torch
+
+from humanscene.config import ObjectNetConfig
+from humanscene.errors import InputError
+from humanscene.models.checkpoints import (
+    load_human_net,
+    load_object_net,
+    save_network,
+)
+from humanscene.models.object_net import build_object_net
+from humanscene.weights import HUMAN_WEIGHTS, OBJECT_WEIGHTS
+
+
+def test_shipped_weights_load_within_the_size_limit():
+    assert OBJECT_WEIGHTS.stat().st_size + HUMAN_WEIGHTS.stat().st_size < 50e6
+    assert load_object_net().config.mask
+    assert load_human_net().config.relation
+
+
+def test_a_saved_network_loads_with_its_config_and_weights(tmp_path):
+    torch.manual_seed(0)
+    config = ObjectNetConfig(backbone="resnet18", crop_size=64, mask=True)
+    net = build_object_net(config)
+    save_network(net, config, tmp_path / "objectnet.pt")
+    loaded = load_object_net(tmp_path / "objectnet.pt")
+    assert loaded.config == config and not loaded.training
+    for name, value in net.state_dict().items():
+        assert torch.equal(loaded.state_dict()[name], value), name
+
+
+def test_wrong_files_name_the_file_and_the_network(tmp_path):
+    config = ObjectNetConfig(backbone="resnet18", crop_size=64)
+    save_network(build_object_net(config), config, tmp_path / "objectnet.pt")
+    with pytest.raises(InputError, match="not a HumanNet checkpoint"):
+        load_human_net(tmp_path / "objectnet.pt")
+    (tmp_path / "junk.pt").write_bytes(b"junk")
+    with pytest.raises(InputError, match="junk.pt: not a readable checkpoint"):
+        load_object_net(tmp_path / "junk.pt")
+    with pytest.raises(InputError, match="no such checkpoint"):
+        load_object_net(tmp_path / "missing.pt")

@@ -1,0 +1,37 @@
+import json
+
+import pytest
+import torch
+
+from humanscene.bench import bench_frame, run_bench
+from humanscene.cli import main
+
+
+def test_the_bench_frame_is_deterministic_and_in_the_image():
+    image, detections, camera = bench_frame(160, 120, objects=5)
+    again, _, _ = bench_frame(160, 120, objects=5)
+    assert image.shape == (120, 160, 3) and (image == again).all()
+    assert len(detections.objects) == 5 and len(detections.people) == 1
+    for d in detections.objects + detections.people:
+        assert (d.box2d[:2] >= 0).all() and d.box2d[2] <= 160 and d.box2d[3] <= 120
+    assert camera.world_from_camera[2, 3] == pytest.approx(1.4)
+
+
+def test_a_tiny_bench_times_both_configurations():
+    torch.manual_seed(0)
+    result = run_bench(frames=1, warmup=0, width=96, height=64)
+    assert set(result) == {"paper", "light"}
+    for row in result.values():
+        assert 0 < row["median_s"] <= row["p90_s"] + 1e-9
+        assert set(row["stages"]) == {"human", "objects"}
+
+
+@pytest.mark.slow
+def test_bench_json(capsys):
+    assert main(["bench", "--json", "--frames", "1", "--size", "320x240"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert set(result) == {"paper", "light"}
+    for row in result.values():
+        assert 0 < row["median_s"] <= row["p90_s"] + 1e-9
+        assert set(row["stages"]) == {"human", "objects"}
+    assert main(["bench", "--frames", "0"]) == 2
