@@ -69,3 +69,39 @@ def test_overlapping_pairs():
     boxes = Box3D.cat([cube(x, 4.0).box[None] for x in (0.0, 0.5, 3.0)])
     assert overlapping_pairs(boxes) == (1, 3)
     assert overlapping_pairs(Box3D.cat([cube(0.0, 4.0).box[None]])) == (0, 0)
+
+
+def test_people_alone_and_without_physical_scores(synth_root, anny_body):
+    """One network's bodies go in camera-frame; physical scores need the scene
+    and are skipped when off (their columns stay None)."""
+    scene = SynthDataset(synth_root, "all").scene(0)
+    human, pose = scene.humans[0], scene.camera.world_from_camera
+    out = anny_body(human.pose[None], human.shape[None], human.transl[None])
+    from humanscene.geometry.transforms import world_to_camera
+
+    vertices = world_to_camera(out.vertices[0], pose)[None]
+    joints = world_to_camera(out.joints[0], pose)[None]
+    shifted = vertices + torch.tensor([0.0, 0.0, 0.1])
+    quick = Evaluator(anny_body, physical=False)
+    (row,) = quick.add_people(shifted, joints + 0.1 * torch.tensor([0.0, 0, 1]),
+                              vertices, joints, ["sit"])  # fmt: skip
+    assert row["mpjpe"] == pytest.approx(100.0, abs=1e-3) and "physical" not in row
+    summary = quick.summary()
+    assert summary["people"] == 1 and summary["non_collision"] is None
+    assert summary["per_interaction"]["sit"]["mpjpe"] == pytest.approx(100.0, abs=1e-3)
+    scored = Evaluator(anny_body)
+    (row,) = scored.add_people(vertices, joints, vertices, joints, ["stand"],
+                               pose[None], [scene.objects])  # fmt: skip
+    assert row["physical"] == row["against_truth"] == row["ground_truth"]
+    assert scored.summary()["iou3d"] is None and scored.summary()["objects"] == 0
+
+
+def test_objects_alone_score_a_frame(synth_root):
+    scene = SynthDataset(synth_root, "all").scene(0)
+    boxes = scene.object_boxes()
+    evaluator = Evaluator(physical=False)
+    row = evaluator.add_objects(boxes, boxes, [o.category for o in scene.objects],
+                                scene.camera)  # fmt: skip
+    assert row["iou3d"] == pytest.approx(1.0, abs=1e-4)
+    assert row["iou_2d"] == pytest.approx(1.0, abs=1e-4)
+    assert evaluator.summary()["objects"] == len(scene.objects)

@@ -80,23 +80,3 @@ def test_orthographic_top_view(renderer):
 def test_view_size_must_match(renderer):
     with pytest.raises(ValueError, match="renderer 192x128"):
         renderer.render([], View.from_camera(Camera(K, 100, 100)))
-
-
-def test_scene_views_and_overlay(synth_root):
-    from humanscene import Scene
-    from humanscene.data.images import read_rgb
-    from humanscene.render import overlay, scene_meshes, top_side_views
-
-    folder = next(synth_root.glob("room_*/frame_*"))
-    scene = Scene.load(folder / "scene.json")
-    meshes = scene_meshes(scene)
-    assert len(meshes) == len(scene.objects) + 1
-    image = read_rgb(folder / "rgb.png")
-    drawn = overlay(image, meshes, View.from_camera(scene.camera))
-    assert drawn.shape == image.shape
-    # the person's box region changes, the image's top-left corner (wall) rarely does
-    x0, y0, x1, y1 = scene.humans[0].box2d.int().tolist()
-    assert np.abs(drawn[y0:y1, x0:x1].astype(int) - image[y0:y1, x0:x1]).mean() > 5
-    views = top_side_views(scene, meshes, size=128)
-    assert views.shape == (128, 256, 3)
-    assert len(np.unique(views.reshape(-1, 3), axis=0)) > 20

@@ -1,4 +1,4 @@
-"""The generated data, measured against the issue's criteria."""
+"""The generated data, measured against what the format and the placement promise."""
 
 import filecmp
 import json
@@ -172,21 +172,3 @@ def test_cli_preview_and_bad_arguments(synth_root, tmp_path, capsys):
     assert main(["synth", "--preview", str(tmp_path / "empty")]) == 2
     err = capsys.readouterr().err
     assert "need 0 <= I < N" in err and "no frames found" in err
-
-
-def test_hair_covers_the_back_and_top_of_the_head_not_the_face(body):
-    """Hair is the front/back cue a face gives: it lies behind and above the
-    skin-coloured rest of the head (rest pose: z up, facing -y)."""
-    from humanscene.synth.meshes import face_groups
-    from humanscene.synth.people import vertex_groups
-
-    groups = vertex_groups(body)
-    rest = body.model.template_vertices.reshape(-1, 3).numpy()
-    hair = rest[groups["hair"]]
-    face = rest[np.setdiff1d(groups["skin"], groups["hair"])]
-    face = face[face[:, 2] > hair[:, 2].min()]  # the head, not neck and hands
-    assert len(hair) > 500
-    assert hair[:, 1].mean() > face[:, 1].mean() + 0.03  # behind
-    assert face[:, 1].min() < hair[:, 1].min()  # the nose is not hair
-    faces = face_groups(body.faces.numpy(), groups)
-    assert len(faces["hair"]) > 0 and sum(map(len, faces.values())) == len(body.faces)

@@ -1,8 +1,13 @@
-"""Body models behind one protocol: anny (open, default), SMPL and SMPL-X."""
+"""Body models behind one protocol: anny (open, default), SMPL and SMPL-X.
+
+Each backend is imported by :func:`load_body_model` when it is asked for: anny's
+import alone takes about a second, and SMPL and SMPL-X need licensed files.
+"""
 
 from __future__ import annotations
 
 from humanscene.body.base import BodyModel, BodyOutput
+from humanscene.body.segments import person_segment_boxes, segment_boxes
 from humanscene.errors import InputError
 
 BODY_MODELS = ("anny", "smpl", "smplx")
@@ -33,4 +38,11 @@ def load_body_model(name: str = "anny", **kwargs) -> BodyModel:
     raise InputError(f"unknown body model {name!r}; choose one of {BODY_MODELS}")
 
 
-__all__ = ["BODY_MODELS", "BodyModel", "BodyOutput", "load_body_model"]
+__all__ = [
+    "BODY_MODELS",
+    "BodyModel",
+    "BodyOutput",
+    "load_body_model",
+    "person_segment_boxes",
+    "segment_boxes",
+]

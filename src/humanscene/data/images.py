@@ -5,14 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from PIL import Image, UnidentifiedImageError
 
 from humanscene.errors import InputError
 
 
 def read_rgb(path: str | Path) -> np.ndarray:
     """An image file as (H, W, 3) uint8 RGB."""
-    from PIL import Image, UnidentifiedImageError
-
     path = Path(path)
     try:
         with Image.open(path) as image:
@@ -25,8 +24,6 @@ def read_rgb(path: str | Path) -> np.ndarray:
 
 def read_depth_mm(path: str | Path) -> np.ndarray:
     """A 16-bit depth PNG in millimetres as (H, W) float32 metres."""
-    from PIL import Image, UnidentifiedImageError
-
     path = Path(path)
     try:
         with Image.open(path) as image:

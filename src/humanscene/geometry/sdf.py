@@ -4,10 +4,8 @@ and vertical distances down to them. Positive outside, negative inside, metres.
 
 from __future__ import annotations
 
-import igl
 import numpy as np
 import torch
-import trimesh
 from torch import Tensor
 
 from humanscene.geometry.boxes import Box3D
@@ -84,6 +82,8 @@ def mesh_signed_distance(
     Returns:
         (N,) float64 signed distances.
     """
+    import igl  # with trimesh, loaded only where a mesh is measured
+
     p = np.ascontiguousarray(_numpy(points), dtype=np.float64)
     v = np.ascontiguousarray(_numpy(vertices), dtype=np.float64)
     f = np.ascontiguousarray(_numpy(faces), dtype=np.int64)
@@ -108,6 +108,8 @@ def mesh_distance_below(
     Returns:
         (N,) float64 distances, ``inf`` where the ray misses the mesh.
     """
+    import trimesh  # its import takes most of a second; only meshes need it
+
     mesh = trimesh.Trimesh(_numpy(vertices), _numpy(faces), process=False)
     origins = np.asarray(_numpy(points), dtype=np.float64)
     directions = np.tile([0.0, 0.0, -1.0], (len(origins), 1))
