@@ -32,6 +32,7 @@ format: $(STAMP)
 	$(VENV)/bin/ruff check --fix src tests benchmarks
 
 bench: $(STAMP)
+	$(PY) benchmarks/startup.py
 	$(PY) benchmarks/body_model.py
 	$(PY) benchmarks/synth.py
 	$(PY) benchmarks/discriminator.py

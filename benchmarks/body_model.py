@@ -4,7 +4,7 @@
 
 The first load builds anny's model data in a fresh temporary cache folder
 (what a new machine pays once); the cached load reads the compact copy from
-the cache folder. Target (issue 2): batch-64 forward under 150 ms on 2 cores.
+the cache folder. docs/results.md lists the figures.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
-"""Graph discriminator speed on 2 cores: building graphs from boxes and body
-vertices, and forward+backward, for a batch of 256 scenes of 6 objects + 7
-contact segments. Target (issue 4): at least 500 graphs/s for each.
+"""Graph discriminator speed: building graphs from boxes and body vertices, and
+forward+backward, for a batch of 256 scenes of 6 objects + 7 contact segments,
+in graphs per second.
 
     python benchmarks/discriminator.py [--batch 256] [--repeats 10] [--no-compile]
 

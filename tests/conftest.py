@@ -23,7 +23,7 @@ def rng() -> torch.Generator:
 
 @pytest.fixture(scope="session")
 def synth_root(tmp_path_factory):
-    """A small synthetic dataset (3 rooms x 3 frames), written once per session."""
+    """A small synthetic dataset (3 rooms x 3 frames), written once per test run."""
     from humanscene.synth.generate import SynthConfig, run_synth
 
     root = tmp_path_factory.mktemp("synth") / "data"

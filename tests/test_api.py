@@ -1,25 +1,37 @@
-"""The public API named in the README stays importable."""
+"""The public API named in the README stays importable, and the package root
+loads nothing heavy until a name is asked for."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+README = Path(__file__).parents[1] / "README.md"
 
 
-def test_public_api_imports():
-    from humanscene import Box3D, Camera, Human, Scene, SceneObject  # noqa: F401
-    from humanscene.body import load_body_model  # noqa: F401
-    from humanscene.geometry import iou_2d, iou_3d, iou_bev, segment_box  # noqa: F401
-    from humanscene.metrics import (  # noqa: F401
-        contact,
-        mpjpe,
-        non_collision,
-        pa_mpjpe,
-        pa_v2v,
-        v2v,
-    )
+def test_every_import_in_the_readme_works():
+    lines = re.findall(r"^from humanscene[\w.]* import .+$", README.read_text(), re.M)
+    lines += re.findall(r"`(from humanscene[\w.]* import [^`]+)`", README.read_text())
+    assert len(lines) > 15
+    for line in lines:
+        exec(line, {})  # the README's own import lines
+
+
+def test_the_root_names_its_exports_lazily():
+    import humanscene
+
+    assert humanscene.Reconstructor.__name__ == "Reconstructor"
+    assert set(humanscene.__all__) <= set(dir(humanscene))
+    try:
+        humanscene.NoSuchName  # noqa: B018
+    except AttributeError as error:
+        assert "NoSuchName" in str(error)
+    else:
+        raise AssertionError("an unknown name must raise AttributeError")
 
 
 def test_importing_the_package_loads_no_renderer_or_body_model():
-    import subprocess
-    import sys
-
-    heavy = ("moderngl", "anny", "smplx", "igl")
+    heavy = ("torch", "moderngl", "anny", "smplx", "igl")
     code = f"import humanscene, sys; print([m for m in {heavy} if m in sys.modules])"
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-# The 7 PROX contact segments (SPEC §3). L_Leg/R_Leg are the foot soles.
+# The 7 PROX contact segments (docs/spec.md §3). L_Leg/R_Leg are the foot soles.
 CONTACT_SEGMENTS: tuple[str, ...] = (
     "L_Leg",
     "R_Leg",
@@ -70,7 +70,7 @@ def interaction_kind(label: str | None) -> str:
     return INTERACTIONS.get(label, label)
 
 
-# Contact metric tolerance (SPEC §9): a vertex within 2 cm of the scene touches it.
+# Contact tolerance (docs/spec.md §9): a vertex within 2 cm of the scene touches it.
 CONTACT_TOLERANCE_M = 0.02
 
 # Scene validation tolerances.
@@ -80,7 +80,7 @@ BOX2D_SLACK_PX = 1.0  # how far an image box may stick out of the image
 # Object categories and their size priors: mean full extents (width along the
 # object's x, depth along y, height along z) in metres and the relative spread
 # the synthetic data draws from. ObjectNet regresses sizes against these means
-# (SPEC §6). Object frame: the front faces -y, like a body in its rest pose.
+# (docs/spec.md §6). Object frame: the front faces -y, like a body in its rest pose.
 OBJECT_CATEGORIES: tuple[str, ...] = (
     "chair",
     "sofa",
@@ -109,6 +109,6 @@ SIZE_SPREAD: dict[str, float] = {
     "shelf": 0.15,
 }
 
-# Scene-graph node types for the optional one-hot (SPEC §4 option node_type):
+# Scene-graph node types for the optional one-hot (docs/spec.md §4 option node_type):
 # the object categories, then the contact segments, then anything else.
 NODE_TYPES: tuple[str, ...] = (*OBJECT_CATEGORIES, *CONTACT_SEGMENTS, "other")

@@ -1,6 +1,6 @@
 """The open body model anny (Apache-2.0 code, CC0 assets), driven like SMPL.
 
-anny has 104 bones. We drive the 24 that correspond to SMPL's joints (SPEC §8)
+anny has 104 bones. We drive the 24 that correspond to SMPL's joints (docs/spec.md §8)
 and leave the others at rest; the shape is anny's 6 phenotype values in [0, 1]
 (``gender, age, muscle, weight, height, proportions``). anny is z up, faces -y
 and is in metres, which is the canonical frame of :class:`BodyModel`.

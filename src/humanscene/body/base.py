@@ -1,4 +1,4 @@
-"""The body-model protocol every backend follows (SPEC §8)."""
+"""The body-model protocol every backend follows (docs/spec.md §8)."""
 
 from __future__ import annotations
 

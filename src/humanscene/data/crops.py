@@ -5,11 +5,8 @@ pixel-area aligned), the whole box stretched to the square as Total3D does;
 images are normalised with the ImageNet mean and deviation. By default each
 output pixel averages ``ceil(box side / S)`` samples a side (roi_align's
 adaptive sampling: one where the box is upsampled, as furniture crops mostly
-are, more where it is shrunk); ``sampling_ratio=2`` takes a fixed 2 x 2. The
-shipped networks were trained with 2 x 2. ObjectNet's crops use adaptive
-sampling: 8 crops of 256 px and their masks take 15 ms instead of 50 ms here,
-and the shipped ObjectNet's test IoU3D moved from 0.4173 to 0.4165. HumanNet
-keeps 2 x 2 (one person crop; adaptive cost its test MPJPE 5 mm).
+are, more where it is shrunk); ``sampling_ratio=2`` takes a fixed 2 x 2, as
+HumanNet's crops do (docs/results.md compares the two).
 """
 
 from __future__ import annotations
@@ -69,7 +66,10 @@ def jitter_boxes(
 
 
 def occlusion_masks(amodal: Tensor, person: Tensor) -> Tensor:
-    """Each object's amodal mask minus the person (SPEC §6): (K, H, W), (H, W)."""
+    """Each object's amodal mask minus the person (docs/spec.md §6).
+
+    Args: amodal (K, H, W), person (H, W). Returns (K, H, W).
+    """
     return amodal & ~person[None]
 
 

@@ -13,7 +13,7 @@
 Boxes are pixels in the image. A mask is optional: a PNG path (relative to the
 JSON file; non-zero = inside) or COCO-style RLE as in ``scene.json``. Object
 masks are amodal where the detector gives them so; without one, the box
-stands in (minus the person, as SPEC §6 says for inference).
+stands in (minus the person, as docs/spec.md §6 says for inference).
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""Reader for PROX (Hassan et al. 2019) with MOVER-style object boxes (SPEC §10).
+"""Reader for PROX (Hassan et al. 2019) with MOVER-style object boxes
+(docs/spec.md §10).
 
 Layout under the PROX root (the paths are in :class:`ProxLayout`)::
 
@@ -41,7 +42,7 @@ from humanscene.geometry.rotations import axis_angle_to_matrix
 from humanscene.geometry.transforms import projected_box, world_to_camera
 from humanscene.scene import Camera, Human, Scene, SceneObject
 
-# The paper's split (SPEC §10): these scenes are held out for testing.
+# The paper's split (docs/spec.md §10): these scenes are held out for testing.
 PROX_TEST_SCENES = ("N3OpenArea", "MPH1Library", "MPH16")
 
 

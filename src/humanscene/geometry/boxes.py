@@ -16,7 +16,7 @@ from humanscene.geometry.rotations import (
     yaw_of,
 )
 
-# SPEC §1: top face (z = +1) counter-clockwise seen from above from (+,+), then
+# docs/spec.md §1: top face (z = +1) counter-clockwise seen from above from (+,+), then
 # the bottom face in the same order.
 CORNER_SIGNS = torch.tensor(
     [
@@ -42,7 +42,7 @@ BOX_FACES = torch.tensor(
         [3, 2, 6], [3, 6, 7],  # -y
     ]
 )  # fmt: skip
-# SPEC §1: outward face normals +x, -x, +y, -y, +z, -z as signed box axes.
+# docs/spec.md §1: outward face normals +x, -x, +y, -y, +z, -z as signed box axes.
 FACE_AXES = (0, 0, 1, 1, 2, 2)
 FACE_SIGNS = torch.tensor([1, -1, 1, -1, 1, -1], dtype=torch.float64)
 
@@ -111,7 +111,7 @@ class Box3D:
         return self.size.prod(-1)
 
     def corners(self) -> Tensor:
-        """(..., 8, 3) corners in the order of SPEC §1."""
+        """(..., 8, 3) corners in the order of docs/spec.md §1."""
         signs = CORNER_SIGNS.to(self.center)
         local = signs * (self.size[..., None, :] / 2)
         return local @ self.rotation.transpose(-1, -2) + self.center[..., None, :]
@@ -178,8 +178,8 @@ def _principal_angle(s_uu: Tensor, s_vv: Tensor, s_uv: Tensor) -> Tensor:
 def segment_box(vertices: Tensor, method: Literal["plane", "pca"] = "plane") -> Box3D:
     """The oriented box of a point set, as the paper builds body-segment boxes.
 
-    ``"plane"`` (paper, SPEC §3): for each axis a, project the points on the plane
-    perpendicular to a and take the first principal direction's angle
+    ``"plane"`` (paper, docs/spec.md §3): for each axis a, project the points on
+    the plane perpendicular to a and take the first principal direction's angle
     ``theta_a = 0.5 * atan2(2 S_uv, S_uu - S_vv)``, with the plane coordinates
     (u, v) = (y, z), (z, x), (x, y) for a = x, y, z (so theta_a is a right-handed
     angle about a). All three angles come from the same centred points; then

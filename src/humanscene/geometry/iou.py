@@ -1,5 +1,5 @@
-"""Overlap of boxes: 3D and bird's-eye-view IoU of gravity-aligned boxes (SPEC §2),
-and IoU of image boxes.
+"""Overlap of boxes: 3D and bird's-eye-view IoU of gravity-aligned boxes
+(docs/spec.md §2), and IoU of image boxes.
 
 The BEV polygons are intersected exactly (shapely, float64); these are metrics,
 not losses, so they carry no gradient.
@@ -71,7 +71,7 @@ def iou_bev(a: Box3D, b: Box3D) -> Tensor:
 
 
 def iou_3d(a: Box3D, b: Box3D) -> Tensor:
-    """3D IoU of gravity-aligned boxes (Total3D's ``get_iou_cuboid``, SPEC §2).
+    """3D IoU of gravity-aligned boxes (Total3D's ``get_iou_cuboid``, docs/spec.md §2).
 
     ``A_int * h_int / (V1 + V2 - A_int * h_int)`` with ``h_int`` the overlap of
     the boxes' z ranges.

@@ -1,4 +1,5 @@
-"""Similarity Procrustes alignment (SPEC §9, as SPIN's compute_similarity_transform)."""
+"""Similarity Procrustes alignment (docs/spec.md §9), as SPIN's
+``compute_similarity_transform``."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Scenes as graphs of 3D boxes (SPEC §4)."""
+"""Scenes as graphs of 3D boxes (docs/spec.md §4)."""
 
 from humanscene.graph.scene_graph import (
     EDGE_DIM,

@@ -1,4 +1,4 @@
-"""Scenes as graphs of 3D boxes (SPEC §4), for the plausibility discriminator.
+"""Scenes as graphs of 3D boxes (docs/spec.md §4), for the plausibility discriminator.
 
 Nodes are the N objects, then the 7 contact segments of the human (P = N + 7).
 A node's features are its box's 8 corners (24 numbers), centred on the mean of
@@ -94,8 +94,8 @@ def build_scene_graph(
     Args:
         boxes: the P boxes, batch shape (P,) (objects, then contact segments).
         node_types: optional (P,) indices into ``NODE_TYPES``; appended to the
-            node features as a one-hot (SPEC §4 option).
-        center: centre the corners on the scene's mean corner (SPEC default).
+            node features as a one-hot (docs/spec.md §4 option).
+        center: centre the corners on the scene's mean corner (the spec's default).
 
     Returns:
         ``Data`` with ``x`` (P, 24 [+ types]), ``edge_index`` (2, P(P-1)) and

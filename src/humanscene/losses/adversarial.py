@@ -1,4 +1,4 @@
-"""Adversarial loss terms on discriminator logits, unweighted (SPEC §5).
+"""Adversarial loss terms on discriminator logits, unweighted (docs/spec.md §5).
 
 Label 1 = real (ground truth), 0 = predicted. The weights (``lambda_disc``,
 ``lambda_gen``, 0.1 in the paper) are applied where the losses are summed.

@@ -1,4 +1,4 @@
-"""HumanNet's loss terms (SPEC §7), unweighted; the trainer applies the paper's
+"""HumanNet's loss terms (docs/spec.md §7), unweighted; the trainer applies the paper's
 weights (vertices 1, pose 1, shape 0.1, 2D 5, 3D 5, total x 60), and two
 extensions: a root-translation term (weight 0 in the paper) and the heading
 bins' cross-entropy (with ``model.heading_bins``; the paper has no bins)."""

@@ -1,4 +1,4 @@
-"""ObjectNet's loss terms (Total3D, SPEC §6), unweighted.
+"""ObjectNet's loss terms (Total3D, docs/spec.md §6), unweighted.
 
 Cross-entropy on the yaw and distance bins, SmoothL1 on the residual of the
 ground-truth bin, on the size deltas and on the 2D offset. The weights (the

@@ -1,4 +1,4 @@
-"""Object box metrics for matched prediction/ground-truth pairs (SPEC §2)."""
+"""Object box metrics for matched prediction/ground-truth pairs (docs/spec.md §2)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Physical plausibility of a body in a scene (SPEC §9; PSI, POSA, MOVER).
+"""Physical plausibility of a body in a scene (docs/spec.md §9; PSI, POSA, MOVER).
 
 The scene is a :class:`CollisionScene`: oriented boxes, closed triangle meshes
 and a floor plane, all in the world frame (z up). Signed distances are positive
@@ -111,7 +111,7 @@ def contact(vertices: Tensor, scene: CollisionScene, tolerance: float = 0.0) -> 
 
 
 def contact_tolerant(vertices: Tensor, scene: CollisionScene) -> Tensor:
-    """:func:`contact` with the 2 cm tolerance of SPEC §9."""
+    """:func:`contact` with the 2 cm tolerance of docs/spec.md §9."""
     return contact(vertices, scene, CONTACT_TOLERANCE_M)
 
 

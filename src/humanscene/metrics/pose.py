@@ -1,4 +1,4 @@
-"""Pose and mesh errors in millimetres (SPEC §9). Inputs in metres."""
+"""Pose and mesh errors in millimetres (docs/spec.md §9). Inputs in metres."""
 
 from __future__ import annotations
 

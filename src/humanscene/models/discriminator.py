@@ -29,7 +29,7 @@ class GraphDiscriminator(nn.Module):
     mean, min, max, std; scalers identity, amplification, attenuation; edge
     features in every layer), BatchNorm and ReLU after each,
     ``global_add_pool``, then fully connected layers to one logit per graph:
-    the torch_geometric PNA example's layout (SPEC §5), whose node embedding
+    the torch_geometric PNA example's layout (docs/spec.md §5), whose node embedding
     becomes a linear layer for our continuous corner features.
 
     Deviation from the example: each tower reads 1/5 of the input

@@ -89,7 +89,7 @@ def bbox_info(crop_boxes: Tensor, K: Tensor) -> Tensor:
     """CLIFF's standardised box information (B, 3) of square crop boxes.
 
     ``[(cx - px)/f * 2.8, (cy - py)/f * 2.8, (b - 0.24 f) / (0.06 f)]`` with
-    (px, py) the principal point (SPEC: the image centre, which it is unless the
+    (px, py) the principal point (docs/spec.md: the image centre, which it is unless the
     camera says otherwise).
     """
     f = focal_length(K)[:, None]
@@ -192,7 +192,7 @@ def crop_to_full_translation(camera: Tensor, crop_boxes: Tensor, K: Tensor) -> T
     """Camera-frame root position (B, 3) from crop cameras ``(s, tx, ty)`` (B, 3).
 
     ``tz = 2 f / (b s)``, ``Tx = tx + 2 (cx - px) / (b s)``, ``Ty = ty + 2 (cy -
-    py) / (b s)`` (CLIFF; SPEC §7).
+    py) / (b s)`` (CLIFF; docs/spec.md §7).
     """
     f = focal_length(K)
     centre = from_principal_point(box_centre(crop_boxes), K)

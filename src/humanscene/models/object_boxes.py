@@ -1,4 +1,4 @@
-"""ObjectNet's box parameterisation (Total3D's ODN, SPEC §6): 3D boxes to
+"""ObjectNet's box parameterisation (Total3D's ODN, docs/spec.md §6): 3D boxes to
 network targets and head outputs back to world-frame boxes.
 
 - size: ``delta`` with ``size = (1 + delta) * prior[category]`` (1 + delta

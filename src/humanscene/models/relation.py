@@ -1,5 +1,5 @@
 """RelationNet (Hu et al. 2018, as Total3D uses it): each element's appearance
-feature attends to the others', weighted by their 2D box geometry (SPEC §6)."""
+feature attends to the others', weighted by their 2D box geometry (docs/spec.md §6)."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ def box_relations(boxes: Tensor) -> Tensor:
 def sinusoid_encoding(values: Tensor, channels: int = 16) -> Tensor:
     """Sine/cosine encoding of each number to ``channels``: (..., F) -> (..., 16 F).
 
-    Frequencies ``exp(-2 i ln(1e4) / 16)``, i = 0..7 (SPEC §6).
+    Frequencies ``exp(-2 i ln(1e4) / 16)``, i = 0..7 (docs/spec.md §6).
     """
     half = channels // 2
     i = torch.arange(half, dtype=values.dtype, device=values.device)

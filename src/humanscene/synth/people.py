@@ -5,7 +5,7 @@ Placement puts the soles on the floor (standing, walking, touching a table), the
 gluteus on a seat (chair, sofa, bed edge), the back on a mattress or sofa seat
 (lying), and a hand on a table top (touching; both hands when leaning). The
 contact points sink ``CONTACT_SINK`` into their surface so the strict contact of
-SPEC §9 holds; a placement is rejected when any vertex goes deeper than
+docs/spec.md §9 holds; a placement is rejected when any vertex goes deeper than
 ``MAX_PENETRATION`` into furniture, walls or floor, when fewer than
 ``MIN_NON_COLLISION`` of the vertices are free, or when the person is not in
 the camera's view.
@@ -30,7 +30,7 @@ from humanscene.synth.furniture import Placed
 from humanscene.synth.room import Room
 
 CONTACT_SINK = 0.0005  # metres the contact points sink into their support
-MAX_PENETRATION = 0.01  # metres (issue 3: reject deeper than 1 cm)
+MAX_PENETRATION = 0.01  # metres: placements deeper into anything are rejected
 MIN_NON_COLLISION = 0.99
 MIN_IN_VIEW = 0.97  # share of body vertices that must project into the image
 HAIR_NAPE = 0.03  # metres above the head's lowest vertex where hair starts behind

@@ -1,16 +1,17 @@
 """The shipped weights, and the compact file format they ship in.
 
 This folder holds the default ObjectNet and HumanNet (``objectnet.safetensors``,
-``humannet.safetensors``; how they were trained is in README.md here). Every
-command that takes a checkpoint uses them when none is given.
+``humannet.safetensors``; README.md here says what they are, docs/results.md
+how they were trained). Every command that takes a checkpoint uses them when
+none is given.
 
 Compact format: a safetensors file whose metadata carries the network's config
 (``config``) and the format name (``format``). Matrices and convolution kernels
 (tensors of two or more dimensions) are stored as int8 with one float16 scale
 per output channel (symmetric: ``w = q * scale``, ``scale = max|w| / 127``);
 other floating tensors as float16; integer tensors as they are. Loading turns
-them back into float32, so inference runs as with the full checkpoint; the
-README reports the test-room metrics both ways.
+them back into float32, so inference runs as with the full checkpoint
+(docs/results.md gives the test-room metrics both ways).
 """
 
 from __future__ import annotations
