@@ -95,6 +95,8 @@ def add_object_batch(evaluator: Evaluator, net: ObjectNet, batch: ObjectBatch) -
     height, width = batch.images.shape[-2:]
     for frame in range(len(batch.images)):
         chosen = batch.frames == frame
+        if not chosen.any():
+            continue
         first = int(chosen.nonzero()[0, 0])
         camera = Camera(
             batch.K[first].cpu(), width, height, batch.world_from_camera[first].cpu()
