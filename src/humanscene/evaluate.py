@@ -47,6 +47,7 @@ from humanscene.metrics.plots import evaluation_plots
 from humanscene.metrics.report import report_markdown
 from humanscene.models.human_net import (
     HumanNet,
+    HumanParams,
     camera_frame_body,
     human_net_inputs,
     params_in_camera,
@@ -107,16 +108,21 @@ def add_object_batch(evaluator: Evaluator, net: ObjectNet, batch: ObjectBatch) -
         )
 
 
+def true_params(batch: HumanBatch) -> HumanParams:
+    """The batch's true bodies in HumanNet's frames (its loss's and metrics'
+    ground truth)."""
+    return params_in_camera(
+        batch.pose, batch.shape, batch.transl, batch.world_from_camera
+    )
+
+
 def add_person_batch(
     evaluator: Evaluator, net: HumanNet, body, batch: HumanBatch, scenes=None
 ) -> None:
     """Score HumanNet's bodies for a batch of people; with the frames'
     ``scenes``, also against their objects and floor."""
     vertices, joints = predict_people(net, body, batch)
-    truth = params_in_camera(
-        batch.pose, batch.shape, batch.transl, batch.world_from_camera
-    )
-    true_vertices, true_joints = camera_frame_body(body, truth)
+    true_vertices, true_joints = camera_frame_body(body, true_params(batch))
     evaluator.add_people(
         vertices.float().cpu(), joints.float().cpu(), true_vertices.float().cpu(),
         true_joints.float().cpu(), batch.kinds, batch.world_from_camera.float().cpu(),
@@ -140,10 +146,9 @@ def evaluate_human_net(net: HumanNet, body, frames: HumanFrames, batch: int = 16
     per interaction kind."""
     net.eval()
     evaluator = Evaluator(body)
-    for start, b in zip(
-        range(0, len(frames), batch), frame_loader(frames, batch), strict=True
-    ):
-        add_person_batch(evaluator, net, body, b, frames.scenes[start : start + batch])
+    for i, b in enumerate(frame_loader(frames, batch)):
+        scenes = frames.scenes[i * batch : (i + 1) * batch]
+        add_person_batch(evaluator, net, body, b, scenes)
     return evaluator.summary()
 
 

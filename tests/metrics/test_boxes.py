@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from humanscene.geometry import Box3D
-from humanscene.metrics.boxes import box_errors, image_boxes, summarize_boxes
+from humanscene.metrics.boxes import box_errors, image_boxes
 
 
 def test_box_errors_hand_computed():
@@ -25,7 +25,7 @@ def test_box_errors_hand_computed():
     assert 0 < float(errors["iou3d"]) < float(errors["iou_bev"]) < 1
 
 
-def test_image_boxes_and_summary():
+def test_image_boxes():
     k = torch.tensor([[100.0, 0, 50], [0, 100, 50], [0, 0, 1]])
     box = Box3D.from_yaw(
         torch.tensor([[0.0, 0, 2]]),
@@ -38,12 +38,4 @@ def test_image_boxes_and_summary():
         drawn,
         torch.tensor([50 - 100 / 7, 50 - 100 / 7, 50 + 100 / 7, 50 + 100 / 7]),
         atol=1e-3,
-    )
-    rows = {"iou3d": torch.tensor([0.2, 0.4, 0.9])}
-    summary = summarize_boxes(
-        rows, ["chair", "chair", "bed"], torch.tensor([0.5, 0.5, 1.0])
-    )
-    assert summary["iou3d"] == pytest.approx(0.5) and summary["objects"] == 3
-    assert summary["per_category"]["chair"] == pytest.approx(
-        {"iou3d": 0.3, "iou_2d": 0.5, "count": 2}
     )

@@ -105,3 +105,24 @@ def test_objects_alone_score_a_frame(synth_root):
     assert row["iou3d"] == pytest.approx(1.0, abs=1e-4)
     assert row["iou_2d"] == pytest.approx(1.0, abs=1e-4)
     assert evaluator.summary()["objects"] == len(scene.objects)
+
+
+def test_means_per_category_over_objects():
+    """Two chairs (one shifted by half its size: IoU3D 1/3) and a bed: the
+    overall mean is over objects, each category's over its own."""
+    camera = level_camera()
+    truth = Scene(camera, [cube(0.0, 4.0), cube(2.0, 4.0), cube(-2.0, 5.0)])
+    for obj, category in zip(truth.objects, ("chair", "chair", "bed"), strict=True):
+        obj.category = category
+    pred = copy.deepcopy(truth)
+    pred.objects[0].box = cube(0.5, 4.0).box
+    evaluator = Evaluator()
+    row = evaluator.add(pred, truth)
+    assert row["iou3d"] == pytest.approx((1 / 3 + 1 + 1) / 3)
+    out = evaluator.summary()
+    assert out["iou3d"] == pytest.approx((1 / 3 + 1 + 1) / 3) and out["objects"] == 3
+    assert out["per_category"]["chair"]["iou3d"] == pytest.approx(2 / 3)
+    assert out["per_category"]["chair"]["count"] == 2
+    bed = out["per_category"]["bed"]
+    assert bed["count"] == 1 and bed["iou3d"] == pytest.approx(1.0)
+    assert bed["iou_2d"] == pytest.approx(1.0)

@@ -4,7 +4,7 @@ anny's first model build takes about a minute and writes 0.8 GB; it is built
 once into a temporary folder and only the compact float32 model data (about
 25 MB) is kept in the humanscene cache folder, so later loads take well under
 a second. :class:`~humanscene.body.anny_body.AnnyBody` and the segment
-derivation (:mod:`humanscene.body.segments`) both build their model from it.
+derivation (:mod:`humanscene.body.derive_segments`) both build their model from it.
 """
 
 from __future__ import annotations

@@ -39,20 +39,4 @@ def box_errors(pred: Box3D, gt: Box3D) -> dict[str, Tensor]:
     }
 
 
-def summarize_boxes(
-    rows: dict[str, Tensor], categories: list[str], box2d_iou: Tensor
-) -> dict:
-    """Means over all pairs and per category, as in ``metrics.json``."""
-    rows = {**rows, "iou_2d": box2d_iou}
-    summary = {name: float(values.mean()) for name, values in rows.items()}
-    per_category = {}
-    for category in sorted(set(categories)):
-        chosen = torch.tensor([c == category for c in categories])
-        per_category[category] = {
-            name: float(v[chosen].mean()) for name, v in rows.items()
-        }
-        per_category[category]["count"] = int(chosen.sum())
-    return {**summary, "objects": len(categories), "per_category": per_category}
-
-
-__all__ = ["box_errors", "image_boxes", "iou_2d", "summarize_boxes"]
+__all__ = ["box_errors", "image_boxes", "iou_2d"]

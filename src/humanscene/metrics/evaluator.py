@@ -163,7 +163,6 @@ class Evaluator:
         true_overlaps = overlapping_pairs(true)
         return {
             **_means(added, BOX_COLUMNS),
-            "iou3d": float(errors["iou3d"].mean()),
             "object_pairs": overlaps[1],
             "overlapping_pairs": overlaps[0],
             "true_overlapping_pairs": true_overlaps[0],
@@ -254,20 +253,17 @@ def _physical_rows(
     objects: list | None,
 ) -> dict:
     """One person's physical scores (see :meth:`Evaluator.add_people`)."""
-    in_truth = camera_to_world(vertices, true_pose)
-    out = {}
-    if objects is None:
-        out["physical"] = physical_scores(in_truth, true_objects)
-    else:
-        own = camera_to_world(vertices, true_pose if pose is None else pose)
-        out["physical"] = physical_scores(own, objects)
-    out["against_truth"] = (
-        out["physical"] if objects is None else physical_scores(in_truth, true_objects)
-    )
-    out["ground_truth"] = physical_scores(
-        camera_to_world(true_vertices, true_pose), true_objects
-    )
-    return out
+    against_truth = physical_scores(camera_to_world(vertices, true_pose), true_objects)
+    own = against_truth
+    if objects is not None:
+        placed = camera_to_world(vertices, true_pose if pose is None else pose)
+        own = physical_scores(placed, objects)
+    true_world = camera_to_world(true_vertices, true_pose)
+    return {
+        "physical": own,
+        "against_truth": against_truth,
+        "ground_truth": physical_scores(true_world, true_objects),
+    }
 
 
 def _means(rows: list[dict], columns) -> dict:

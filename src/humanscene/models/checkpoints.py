@@ -29,20 +29,12 @@ def save_network(net: nn.Module, config, path: str | Path) -> Path:
     return write_atomic(path, buffer.getvalue())
 
 
-def read_network_file(path: str | Path) -> dict:
-    """``{"state_dict", "config"}`` of a file written by :func:`save_network` or
-    packed compactly (``.safetensors``); the config as a JSON string."""
-    path = Path(path)
-    if path.suffix == ".safetensors":
-        return load_compact(path)
-    return read_torch_file(path)
-
-
 def load_network(path: str | Path, config_cls, build: Callable, what: str):
     """A network saved by :func:`save_network` (or packed compactly):
     ``build(config)`` makes it, then the weights are loaded. Errors name the file."""
     path = Path(path)
-    data = read_network_file(path)
+    compact = path.suffix == ".safetensors"
+    data = load_compact(path) if compact else read_torch_file(path)
     try:
         net = build(saved_config(config_cls, json.loads(data["config"])))
         net.load_state_dict(data["state_dict"])

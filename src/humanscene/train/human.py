@@ -24,7 +24,7 @@ from humanscene.body.segments import segment_boxes
 from humanscene.config import HumanTrainConfig
 from humanscene.data.frames import HumanBatch, HumanFrames
 from humanscene.errors import InputError
-from humanscene.evaluate import add_person_batch, evaluate_human_net
+from humanscene.evaluate import add_person_batch, evaluate_human_net, true_params
 from humanscene.geometry.boxes2d import box_centre, box_size
 from humanscene.geometry.transforms import camera_to_world, project
 from humanscene.losses.human import HumanLossTerms, body_frame, human_loss_terms
@@ -37,7 +37,6 @@ from humanscene.models.human_net import (
     heading_targets,
     human_net_inputs,
     level_frames,
-    params_in_camera,
 )
 from humanscene.train.adversarial import AdversarialModule
 from humanscene.train.recipe import run_training
@@ -54,13 +53,6 @@ def crop_keypoints(joints_cam: Tensor, K: Tensor, crop_boxes: Tensor) -> Tensor:
     centre = box_centre(crop_boxes)[:, None]
     half = box_size(crop_boxes)[:, None, :1] / 2
     return (pixels - centre) / half
-
-
-def true_params(batch: HumanBatch):
-    """The batch's true bodies in HumanNet's frames."""
-    return params_in_camera(
-        batch.pose, batch.shape, batch.transl, batch.world_from_camera
-    )
 
 
 class HumanModule(AdversarialModule):
