@@ -179,3 +179,27 @@ def test_reconstructs_a_real_photo_with_the_shipped_weights(tmp_path, finder):
 
 BOX = [10, 24, 512, 600]  # her visible body, by eye
 FACE = [150, 15, 390, 340]  # her face and cap (its top at y = 15), by eye
+
+
+def test_every_person_is_reconstructed_and_none_gives_the_furniture(
+    reconstructor, frame
+):
+    """Two people go through HumanNet in one batch, each related to the
+    objects alone: the first comes out as it does on its own. No person: the
+    furniture alone, on an assumed camera, and the meta says so."""
+    image, truth = frame
+    alone = Detections.from_scene(truth)
+    both = Detections.from_scene(truth)
+    second = both.people[0].box2d + torch.tensor([-20.0, 0, -20, 0])
+    both.people.append(type(both.people[0])("person", second.clamp_min(0)))
+    one, two = reconstructor(image, alone), reconstructor(image, both)
+    assert len(one.humans) == 1 and len(two.humans) == 2
+    assert torch.allclose(one.humans[0].pose, two.humans[0].pose, atol=1e-4)
+    assert torch.allclose(one.humans[0].transl, two.humans[0].transl, atol=1e-4)
+    assert len(two.meta["consistency"]) == 2
+    score = two.meta["consistency"][0]
+    assert set(score) == {"keypoint_error", "mask_iou"}
+    nobody = reconstructor(image, Detections(objects=alone.objects))
+    assert nobody.humans == [] and len(nobody.objects) == len(truth.objects)
+    assert "furniture alone" in nobody.meta["people"]
+    assert "assumed" in nobody.meta["camera_pose"]

@@ -51,12 +51,23 @@ def run_synth_command(args: argparse.Namespace) -> int:
 
         print(write_preview(args.preview, args.preview_out, args.preview_frames))
         return 0
+    if args.add_keypoints:
+        from humanscene.synth.generate import add_keypoints
+
+        count = add_keypoints(args.add_keypoints)
+        print(f"ran BlazePose on {count} frames of {args.add_keypoints}")
+        return 0
     if args.out is None:
         raise InputError("synth needs --out DIR (or --preview DIR)")
+    if not 0.0 <= args.handheld <= 1.0:
+        raise InputError(f"--handheld is a share in [0, 1]; got {args.handheld}")
     from humanscene.synth.generate import SynthConfig, parse_shard, run_synth
 
     width, height = args.size
-    config = SynthConfig(args.rooms, args.frames_per_room, args.seed, width, height)
+    config = SynthConfig(
+        args.rooms, args.frames_per_room, args.seed, width, height,
+        handheld=args.handheld, keypoints=not args.no_keypoints,
+    )  # fmt: skip
     summary = run_synth(args.out, config, parse_shard(args.shard), args.overwrite)
     rejected = sum(summary["rejections"].values())
     print(
@@ -177,12 +188,13 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
         from humanscene.data.detect import detect_person
 
         person = detect_person(image)
-        if person is None:
+        if person is None and not detections.objects:
             raise InputError(
-                f"{args.image}: no person found; give one in --detections FILE "
-                "(see the README)"
+                f"{args.image}: no person found and no furniture given; give "
+                "boxes in --detections FILE (see the README)"
             )
-        detections.people.append(person)
+        if person is not None:
+            detections.people.append(person)
     camera = Camera.load(args.camera) if args.camera else None
     reconstructor = Reconstructor.from_checkpoint(
         args.object_ckpt, args.human_ckpt, args.precision
@@ -191,7 +203,28 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
     scene.image = str(Path(args.image).resolve())
     for path in export_scene(scene, image, args.out, reconstructor.body):
         print(path)
+    for line in consistency_lines(scene):
+        print(line)
     return 0
+
+
+def consistency_lines(scene) -> list[str]:
+    """One line per person: how well the body fits what BlazePose sees."""
+    lines = []
+    for p, score in enumerate(scene.meta.get("consistency", [])):
+        error, iou = score["keypoint_error"], score["mask_iou"]
+        if error is None and iou is None:
+            lines.append(f"person {p}: BlazePose found nobody in the box (no scores)")
+            continue
+        parts = []
+        if error is not None:
+            parts.append(f"2D joint error {100 * error:.1f}% of the box")
+        if iou is not None:
+            parts.append(f"mask IoU {iou:.2f}")
+        lines.append(f"person {p}: " + ", ".join(parts))
+    if "people" in scene.meta:
+        lines.append(f"people: {scene.meta['people']}")
+    return lines
 
 
 def run_demo_command(args: argparse.Namespace) -> int:
@@ -295,6 +328,19 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument(
         "--overwrite", action="store_true", help="write into a non-empty folder"
     )
+    synth.add_argument(
+        "--handheld", type=float, default=0.5, metavar="SHARE",
+        help="share of frames taken by a handheld camera, the rest by the "
+        "room's static one (default 0.5)",
+    )  # fmt: skip
+    synth.add_argument(
+        "--no-keypoints", action="store_true",
+        help="do not run BlazePose on the frames (blazepose.npz)",
+    )  # fmt: skip
+    synth.add_argument(
+        "--add-keypoints", metavar="DIR",
+        help="run BlazePose on the frames of dataset DIR that lack blazepose.npz",
+    )  # fmt: skip
     synth.add_argument("--preview", metavar="DIR", help="write a contact sheet of DIR")
     synth.add_argument(
         "--preview-out", metavar="PNG", help="sheet path (default DIR/preview.png)"
@@ -309,7 +355,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--config", help="a config.json to start from")
     train.add_argument(
         "--preset",
-        choices=["paper", "light"],
+        choices=["paper", "light", "photo"],
         help="train object or human: a named configuration",
     )
     train.add_argument(

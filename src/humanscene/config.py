@@ -180,7 +180,8 @@ class HumanNetConfig:
     body_model_path: str = ""
     """Folder with the licensed SMPL/SMPL-X files (unused for anny)."""
     backbone: str = "resnet50"
-    """Person trunk: "resnet50" (paper's CLIFF-ResNet) or "resnet18"/"resnet34"."""
+    """Person trunk: "resnet50" (paper's CLIFF-ResNet), "resnet18"/"resnet34", or
+    "efficientnet_lite0" (ImageNet-pretrained, fine-tuned)."""
     crop_size: int = 224
     """Side of the square person crop, pixels (paper 224)."""
     crop_scale: float = 1.1
@@ -203,6 +204,11 @@ class HumanNetConfig:
     """Classify the root's heading about the vertical into this many bins, the
     regressed rotation then refining within a bin (an extension, as ObjectNet's
     yaw bins); 0 regresses the root rotation alone, as the paper."""
+    pose_input: bool = False
+    """Read BlazePose's 33 keypoints and metric world landmarks of the person
+    (an extension; see :mod:`humanscene.models.human_net`)."""
+    mask_input: bool = False
+    """Read BlazePose's person mask as a fourth plane of the crop (an extension)."""
     iterations: int = 3
     """Iterative-regressor steps."""
     hidden: int = 1024
@@ -245,20 +251,43 @@ class HumanTrainConfig(NetworkTrainConfig):
     floor_dropout: float = 0.2
     """With ``model.floor_info``, this share of training people get no floor
     information (as with an unknown camera), so the network copes without."""
+    pose_dropout: float = 0.2
+    """With ``model.pose_input``, this share of training people get no
+    BlazePose keypoints (as where it finds nobody)."""
+    keypoint_dropout: float = 0.1
+    """... and this share of the others' landmarks are dropped one by one."""
+    mask_dropout: float = 0.2
+    """With ``model.mask_input``, this share of training people get no mask."""
+    photometric: bool = False
+    """Change each training image's exposure, contrast, colour, noise, blur and
+    JPEG quality at random (:mod:`humanscene.data.augment`)."""
 
 
+LIGHT = [
+    "model.backbone=resnet18",
+    "model.crop_size=128",
+    "model.object_backbone=resnet18",
+    "model.object_crop_size=64",
+]
 PRESETS = {
     "paper": [],
-    "light": [
-        "model.backbone=resnet18",
-        "model.crop_size=128",
-        "model.object_backbone=resnet18",
-        "model.object_crop_size=64",
+    "light": LIGHT,
+    "photo": [
+        *LIGHT,
+        ("human", "model.backbone=efficientnet_lite0"),
+        ("human", "model.crop_size=160"),
+        ("human", "model.pose_input=true"),
+        ("human", "model.mask_input=true"),
+        ("human", "photometric=true"),
     ],
 }
 """Named groups of settings for ``--preset``, for ObjectNet and HumanNet alike:
-the paper's networks, and lighter ones for CPUs (ResNet-18 at 128 px; HumanNet's
-object crops at 64 px). Each config takes the settings it has."""
+the paper's networks, lighter ones for CPUs (ResNet-18 at 128 px; HumanNet's
+object crops at 64 px), and "photo": light, with HumanNet on the pretrained
+EfficientNet-Lite0 at 160 px reading BlazePose's keypoints and mask and trained
+with photometric augmentation (the shipped HumanNet). Each config takes the
+settings it has; a ``(kind, setting)`` pair applies only to configs whose class
+name holds ``kind`` (``human``: HumanTrainConfig)."""
 
 
 def apply_preset(config, name: str):
@@ -268,6 +297,10 @@ def apply_preset(config, name: str):
     data = to_dict(config)
     chosen = []
     for item in PRESETS[name]:
+        if isinstance(item, tuple):
+            kind, item = item
+            if kind not in type(config).__name__.lower():
+                continue
         target = data
         *groups, last = item.partition("=")[0].split(".")
         for group in groups:

@@ -85,7 +85,7 @@ def predict_people(net: HumanNet, body, batch: HumanBatch):
     objects = batch.objects
     inputs = human_net_inputs(
         net, objects.images, batch.person_boxes, batch.K, objects.boxes2d,
-        objects.frames, batch.world_from_camera,
+        objects.frames, batch.world_from_camera, **batch.seen(),
     )  # fmt: skip
     return camera_frame_body(body, net(**inputs))
 
@@ -145,6 +145,8 @@ def evaluate_human_net(net: HumanNet, body, frames: HumanFrames, batch: int = 16
     scores of its bodies against the true furniture and floor, overall and
     per interaction kind."""
     net.eval()
+    if net.reads_blazepose:
+        frames.require_blazepose()
     evaluator = Evaluator(body)
     for i, b in enumerate(frame_loader(frames, batch)):
         scenes = frames.scenes[i * batch : (i + 1) * batch]

@@ -22,9 +22,11 @@ from torch import Tensor
 
 from humanscene.body import BodyModel
 from humanscene.data.crops import box_masks, image_tensor, occlusion_masks
-from humanscene.data.detections import Detections, category_ids, clip_box
+from humanscene.data.detections import Detection, Detections, category_ids, clip_box
 from humanscene.errors import InputError
 from humanscene.furniture import template_furniture
+from humanscene.geometry.boxes2d import box_size
+from humanscene.metrics.consistency import keypoint_error, mask_iou
 from humanscene.models.checkpoints import load_human_net, load_object_net
 from humanscene.models.human_net import (
     CAMERA_FROM_BODY,
@@ -36,6 +38,7 @@ from humanscene.models.human_net import (
 )
 from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
+from humanscene.render.renderer import RenderMesh, View
 from humanscene.scene import Camera, Human, Scene, SceneObject
 
 DEFAULT_CAMERA_HEIGHT = 1.5  # metres, when neither camera nor person tells
@@ -88,6 +91,8 @@ class Reconstructor:
         self.human_net = human_net.eval().to(memory_format=channels_last)
         self.body = body
         self.precision = precision
+        self._pose_finder = None
+        self._renderer = None
 
     @classmethod
     def from_checkpoint(
@@ -105,6 +110,49 @@ class Reconstructor:
     def _autocast(self):
         return torch.autocast("cpu", torch.bfloat16, enabled=self.precision == "bf16")
 
+    def _finder(self):
+        """BlazePose, loaded on first use (None where mediapipe is missing and
+        the HumanNet does not need it)."""
+        if self._pose_finder is None:
+            from humanscene.data.detect import PoseFinder
+
+            try:
+                self._pose_finder = PoseFinder()
+            except InputError:
+                if self.human_net.reads_blazepose:
+                    raise
+                return None
+        return self._pose_finder
+
+    def see_people(self, image: np.ndarray, people: list[Detection]) -> list:
+        """BlazePose in each person's box (:meth:`PoseFinder.in_box`): what
+        HumanNet reads and the consistency scores compare with; None for a
+        person it finds nothing in, or for all when it is unavailable."""
+        finder = self._finder()
+        if finder is None:
+            return [None] * len(people)
+        return [finder.in_box(image, person.box2d) for person in people]
+
+    def _silhouettes(self, vertices_world: Tensor, camera: Camera) -> Tensor:
+        """(P, H, W) bool: each body drawn alone by ``camera``."""
+        size = (camera.width, camera.height)
+        if (
+            self._renderer is None
+            or (self._renderer.width, self._renderer.height) != size
+        ):
+            from humanscene.render.renderer import Renderer
+
+            self._renderer = Renderer(*size)
+        faces = self.body.faces.numpy()
+        meshes = [
+            RenderMesh(v.double().numpy(), faces, instance=p)
+            for p, v in enumerate(vertices_world)
+        ]
+        out = self._renderer.render(
+            meshes, View.from_camera(camera), amodal=range(len(meshes))
+        )
+        return torch.from_numpy(out.amodal)
+
     @torch.no_grad()
     def __call__(
         self,
@@ -116,7 +164,8 @@ class Reconstructor:
 
         Args:
             image: (H, W, 3) uint8 RGB.
-            detections: its objects and people (at most one person is used).
+            detections: its objects and people (every person is reconstructed,
+                in one batch; none gives the furniture alone).
             camera: intrinsics and pose; estimated when None (see module doc).
         """
         stages: dict[str, float] = {}
@@ -140,46 +189,55 @@ class Reconstructor:
                     f"{width}x{height}"
                 )
             K = camera.K.float()
-        objects = detections.objects
+        objects, people = detections.objects, detections.people
         boxes2d = (
             torch.stack([o.box2d for o in objects]) if objects else torch.zeros(0, 4)
         )
-        frames = torch.zeros(len(objects), dtype=torch.long)
-        person = detections.people[0] if detections.people else None
-
-        humans, world_from_camera = [], None
+        world_from_camera = None
         if camera is not None:
             world_from_camera = camera.world_from_camera.float()
-        if person is not None:
+        humans, people_cam, seen = [], None, []
+        if people:
             t0 = time.perf_counter()
-            with self._autocast():
-                inputs = human_net_inputs(
-                    self.human_net, images, person.box2d[None], K[None],
-                    boxes2d, frames,
-                    None if world_from_camera is None else world_from_camera[None],
-                )  # fmt: skip
-                pred = self.human_net(**inputs)
-            vertices_cam, _ = camera_frame_body(self.body, pred)
+            seen = self.see_people(image.numpy(), people)
+            stages["blazepose"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            pred, people_cam = self._people(
+                images, people, seen, boxes2d, K, world_from_camera
+            )
             stages["human"] = time.perf_counter() - t0
             if world_from_camera is None and self.human_net.floor_encoder is not None:
                 meta["person_floor"] = (
-                    "camera pose unknown: the body was placed without floor information"
+                    "camera pose unknown: the bodies were placed without floor "
+                    "information"
                 )
             if world_from_camera is None:
-                up = CAMERA_FROM_BODY @ pred.pose[0, 0] @ torch.tensor([0.0, 0, 1])
-                world_from_camera = camera_pose_from_body(vertices_cam[0], up)
-                meta["camera_pose"] = (
-                    "estimated: gravity from the person's up direction, the floor "
-                    "under their lowest vertex"
+                first = int(
+                    torch.stack(
+                        [box_size(p.box2d[None])[0].prod() for p in people]
+                    ).argmax()
                 )
+                up = CAMERA_FROM_BODY @ pred.pose[first, 0] @ torch.tensor([0.0, 0, 1])
+                world_from_camera = camera_pose_from_body(people_cam[0][first], up)
+                meta["camera_pose"] = (
+                    "estimated: gravity from the largest person's up direction, the "
+                    "floor under their lowest vertex"
+                )
+            count = len(people)
             pose, transl = pose_in_world(
-                pred.pose, pred.transl, world_from_camera[None]
+                pred.pose, pred.transl, world_from_camera.expand(count, 4, 4)
             )
-            humans.append(
-                Human(self.body.name, pose[0], pred.shape[0], transl[0],
-                      clip_box(person.box2d, width, height),
-                      keypoints2d=person.keypoints, mask=person.mask)
-            )  # fmt: skip
+            for p, person in enumerate(people):
+                found = seen[p]
+                humans.append(
+                    Human(self.body.name, pose[p], pred.shape[p], transl[p],
+                          clip_box(person.box2d, width, height),
+                          keypoints2d=person.keypoints if found is None
+                          else found.keypoints,
+                          mask=person.mask if found is None else found.mask)
+                )  # fmt: skip
+        else:
+            meta["people"] = "none given or found: the furniture alone"
         if world_from_camera is None:
             world_from_camera = torch.eye(4)
             world_from_camera[:3, :3] = torch.tensor(
@@ -189,25 +247,87 @@ class Reconstructor:
             meta["camera_pose"] = (
                 f"assumed: level, {DEFAULT_CAMERA_HEIGHT} m above the floor"
             )
+        out_camera = Camera(K, width, height, world_from_camera)
+        if people:
+            t0 = time.perf_counter()
+            meta["consistency"] = self._consistency(
+                people, seen, people_cam, out_camera
+            )
+            stages["consistency"] = time.perf_counter() - t0
 
         scene_objects = []
         if objects:
             t0 = time.perf_counter()
+            person_masks = [
+                (found.mask if found is not None and found.mask is not None else None)
+                for found in seen
+            ]
             scene_objects = self._objects(
-                images, objects, boxes2d, frames, person, K, world_from_camera
+                images, objects, boxes2d, people, person_masks, K, world_from_camera
             )
             stages["objects"] = time.perf_counter() - t0
         stages["total"] = time.perf_counter() - start
         meta["seconds"] = {k: round(v, 4) for k, v in stages.items()}
-        return Scene(
-            Camera(K, width, height, world_from_camera),
-            scene_objects,
-            humans,
-            meta=meta,
-        )
+        return Scene(out_camera, scene_objects, humans, meta=meta)
 
-    def _objects(self, images, objects, boxes2d, frames, person, K, world_from_camera):
+    def _people(self, images, people, seen, boxes2d, K, world_from_camera):
+        """HumanNet on every person at once, each against all the objects;
+        its output and the bodies' camera-frame vertices and joints."""
+        count = len(people)
+        person_boxes = torch.stack([p.box2d for p in people])
+        objects = len(boxes2d)
+        keypoints = torch.zeros(count, 33, 3)
+        world = torch.zeros(count, 33, 3)
+        masks = torch.zeros(count, *images.shape[-2:], dtype=torch.bool)
+        for p, found in enumerate(seen):
+            if found is not None:
+                keypoints[p], world[p] = found.keypoints, found.world
+                if found.mask is not None:
+                    masks[p] = found.mask
+        pose = (
+            None if world_from_camera is None else world_from_camera.expand(count, 4, 4)
+        )
+        zeros = torch.zeros(count * objects, dtype=torch.long)
+        with self._autocast():
+            inputs = human_net_inputs(
+                self.human_net, images, person_boxes, K.expand(count, 3, 3),
+                boxes2d.repeat(count, 1),
+                torch.arange(count).repeat_interleave(objects),
+                pose, keypoints, world, masks,
+                person_images=torch.zeros(count, dtype=torch.long),
+                object_images=zeros,
+            )  # fmt: skip
+            pred = self.human_net(**inputs)
+        return pred, camera_frame_body(self.body, pred)
+
+    def _consistency(self, people, seen, people_cam, camera: Camera) -> list[dict]:
+        """Per person: the 2D joint error against BlazePose's keypoints (over
+        the box's longer side) and the silhouette's IoU with its mask."""
+        vertices_cam, joints_cam = people_cam
+        vertices_world = camera.to_world(vertices_cam.reshape(-1, 3)).view(
+            vertices_cam.shape
+        )
+        silhouettes = self._silhouettes(vertices_world, camera)
+        scores = []
+        for p, found in enumerate(seen):
+            if found is None:
+                scores.append({"keypoint_error": None, "mask_iou": None})
+                continue
+            error = keypoint_error(
+                joints_cam[p], camera.K, found.keypoints, people[p].box2d
+            )
+            iou = None if found.mask is None else mask_iou(silhouettes[p], found.mask)
+            scores.append({
+                "keypoint_error": None if error is None else round(error, 4),
+                "mask_iou": None if iou is None else round(iou, 4),
+            })  # fmt: skip
+        return scores
+
+    def _objects(
+        self, images, objects, boxes2d, people, person_masks, K, world_from_camera
+    ):
         height, width = images.shape[-2:]
+        frames = torch.zeros(len(objects), dtype=torch.long)
         masks = torch.stack(
             [
                 o.mask
@@ -216,13 +336,14 @@ class Reconstructor:
                 for o in objects
             ]
         )
-        if person is not None:
-            person_mask = (
-                person.mask
-                if person.mask is not None
-                else box_masks(person.box2d[None], height, width)[0]
-            )
-            masks = occlusion_masks(masks, person_mask)
+        if people:
+            union = torch.zeros(height, width, dtype=torch.bool)
+            for person, seen_mask in zip(people, person_masks, strict=True):
+                mask = person.mask if person.mask is not None else seen_mask
+                if mask is None:
+                    mask = box_masks(person.box2d[None], height, width)[0]
+                union |= mask
+            masks = occlusion_masks(masks, union)
         categories = category_ids([o.category for o in objects])
         count = len(objects)
         intrinsics = K.expand(count, 3, 3)

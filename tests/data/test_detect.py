@@ -41,3 +41,27 @@ def test_without_mediapipe_the_error_says_how_to_install(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_mediapipe)
     with pytest.raises(InputError, match=r"mediapipe==0.10.21"):
         detect_person(np.zeros((8, 8, 3), np.uint8))
+
+
+def test_blazepose_in_a_box_gives_photo_coordinates():
+    """In a box around her, BlazePose's keypoints and mask come back in the
+    photo's pixels: the nose on her face, the mask over her."""
+    pytest.importorskip("mediapipe")
+    import torch
+
+    from humanscene.data.detect import PoseFinder
+
+    image = grace_hopper()
+    with PoseFinder() as finder:
+        found = finder.in_box(image, torch.tensor([40.0, 60, 480, 600]))
+        assert (
+            finder.in_box(
+                np.zeros((120, 160, 3), np.uint8), torch.tensor([10.0, 10, 60, 100])
+            )
+            is None
+        )
+    assert found is not None and found.world.shape == (33, 3)
+    nose = found.keypoints[0]
+    assert 200 < nose[0] < 340 and 150 < nose[1] < 300
+    assert found.mask.shape == image.shape[:2]
+    assert 0.3 < found.mask.float().mean() < 0.8

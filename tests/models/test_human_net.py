@@ -7,6 +7,7 @@ from humanscene.geometry.rotations import rotation_error, rotation_z
 from humanscene.geometry.transforms import project
 from humanscene.models.human_net import (
     CAMERA_FROM_BODY,
+    POSE_INPUT_DIM,
     HumanNet,
     HumanParams,
     bbox_info,
@@ -22,6 +23,7 @@ from humanscene.models.human_net import (
     person_floor_info,
     pose_in_camera,
     pose_in_world,
+    pose_input,
 )
 
 K = torch.tensor([[[300.0, 0, 190], [0, 300, 110], [0, 0, 1]]])
@@ -319,3 +321,43 @@ def test_build_human_net_passes_every_setting(anny_body):
     assert net.heading.out_features == 8 and net.iterations == 2
     assert net.regressor[0].out_features == 32 and net.regressor[2].p == 0.1
     assert net.shape_range == (0.0, 1.0) and net.pose_joints == 24
+
+
+def test_pose_input_puts_keypoints_in_crop_coordinates():
+    crop = torch.tensor([[100.0, 50, 300, 250]])  # centre (200, 150), half side 100
+    keypoints = torch.zeros(1, 33, 3)
+    keypoints[0, 0] = torch.tensor([200.0, 150, 0.9])
+    keypoints[0, 1] = torch.tensor([300.0, 50, 0.5])
+    keypoints[0, 2] = torch.tensor([2000.0, 150, 0.1])  # far outside: clamped
+    world = torch.full((1, 33, 3), 0.25)
+    numbers = pose_input(keypoints, world, crop)
+    assert numbers.shape == (1, POSE_INPUT_DIM) and numbers[0, -1] == 1
+    points = numbers[0, :99].view(33, 3)
+    assert torch.allclose(points[0], torch.tensor([0.0, 0, 0.9]))
+    assert torch.allclose(points[1], torch.tensor([1.0, -1, 0.5]))
+    assert points[2, 0] == 3.0
+    assert torch.equal(numbers[0, 99:-1], world.flatten())
+    nobody = pose_input(torch.zeros(1, 33, 3), world, crop)
+    assert torch.equal(nobody, torch.zeros_like(nobody))  # nothing found: all zero
+
+
+def test_a_photo_net_reads_blazepose_and_copes_without():
+    torch.manual_seed(0)
+    net = small_net(backbone="efficientnet_lite0", pose_input=True, mask_input=True)
+    assert net.reads_blazepose and not small_net().reads_blazepose
+    images = torch.rand(2, 3, 120, 160)
+    boxes = torch.tensor([[50.0, 10, 90, 110], [20.0, 20, 60, 100]])
+    keypoints = torch.rand(2, 33, 3) * torch.tensor([160.0, 120, 1])
+    masks = torch.zeros(2, 120, 160, dtype=torch.bool)
+    masks[:, 20:100, 30:80] = True
+    inputs = human_net_inputs(
+        net, images, boxes, K.expand(2, 3, 3), keypoints=keypoints,
+        world=torch.rand(2, 33, 3), masks=masks,
+    )  # fmt: skip
+    assert inputs["crops"].shape == (2, 4, 64, 64) and inputs["pose"].shape == (2, 199)
+    assert inputs["crops"][:, 3].max() == 1 and inputs["crops"][:, 3].min() == 0
+    with torch.no_grad():
+        seen = net(**inputs)
+        unseen = net(**human_net_inputs(net, images, boxes, K.expand(2, 3, 3)))
+    assert seen.pose.shape == unseen.pose.shape == (2, 24, 3, 3)
+    assert not torch.allclose(seen.pose, unseen.pose)  # the keypoints count

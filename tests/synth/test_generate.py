@@ -137,7 +137,7 @@ def test_same_seed_same_files_and_shards_add_up(tmp_path):
         for p in (tmp_path / "a").rglob("*")
         if p.is_file()
     )
-    assert len(files) == 2 + 2 * (1 + 2 * 4)
+    assert len(files) == 2 + 2 * (1 + 2 * 5)  # 5 files a frame, with blazepose.npz
     for name in files:
         assert filecmp.cmp(
             tmp_path / "a" / name, tmp_path / "b" / name, shallow=False

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 import shapely
+import torch
 
 from humanscene.synth.room import look_camera, make_room, place_camera, prox_intrinsics
 
@@ -74,3 +75,28 @@ def test_focal_length_is_prox_scaled():
     assert camera.world_from_camera[:3, 2].numpy() == pytest.approx(
         [0, np.cos(np.radians(20)), -np.sin(np.radians(20))], abs=1e-6
     )
+
+
+def test_handheld_cameras_are_like_photos():
+    """A handheld camera stands in the room clear of furniture, 1.0-1.8 m up,
+    with a phone's field of view, looking at the person."""
+    from humanscene.synth.room import HANDHELD_FOV, handheld_camera
+
+    made = 0
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        room = make_room(rng)
+        body = rng.uniform([-0.2, -0.2, 0.0], [0.2, 0.2, 1.7], (500, 3))
+        camera = handheld_camera(room, body, np.array([0.0, -1.0]), rng, 384, 216)
+        if camera is None:
+            continue
+        made += 1
+        eye = camera.world_from_camera[:3, 3].numpy()
+        assert 1.0 <= eye[2] <= 1.8
+        assert abs(eye[0]) < room.width / 2 and abs(eye[1]) < room.depth / 2
+        fov = 2 * np.degrees(np.arctan(192 / float(camera.K[0, 0])))
+        assert HANDHELD_FOV[0] - 1e-6 <= fov <= HANDHELD_FOV[1] + 1e-6
+        centre = camera.to_camera(torch.tensor([[0.0, 0.0, 0.85]]))[0]
+        assert centre[2] > 0.5  # the person is in front
+        assert abs(float(centre[0] / centre[2])) < 0.2  # near the middle across
+    assert made >= 8

@@ -1,64 +1,191 @@
-"""People in a photo, found with mediapipe's pose model (the ``detect`` extra).
+"""People in a photo, found with mediapipe's BlazePose.
 
-``pip install .[detect]`` adds mediapipe 0.10.21, the last release whose wheel
-ships its pose models (no download at run time). Its single-person pose model
-gives 33 landmarks and a person mask; the person's box holds both (see
-:func:`_box`). Furniture boxes still come from a detections file.
+mediapipe 0.10.21 is the last release whose wheel ships its pose models (no
+download at run time); ``make`` installs it (``requirements-nodeps.txt``).
+Its single-person pose model gives 33 landmarks with visibility, the same 33
+as metric 3D "world" landmarks (metres, origin between the hips, camera-aligned
+axes) and a person mask. :class:`PoseFinder` runs it on a whole photo (the
+most prominent person) or inside a person's box (:meth:`PoseFinder.in_box`,
+on a square crop around it: how each person of a detections file, and each
+synthetic person when a dataset is made, gets their keypoints).
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
+from dataclasses import dataclass
+
+import cv2
 import numpy as np
 import torch
+from torch import Tensor
 
 from humanscene.data.detections import Detection
 from humanscene.errors import InputError
 
+LANDMARKS = 33
 MASK_THRESHOLD = 0.5
+BOX_CROP_SCALE = 1.2  # square crop side over the person box's longer side
+BOX_CROP_PX = 256  # BlazePose's detector and landmark model read 224-256 px
 INSTALL = (
-    "pip install --no-deps mediapipe==0.10.21 absl-py attrs flatbuffers (the "
-    "humanscene[detect] extra; without --no-deps pip downgrades numpy and protobuf)"
+    "pip install --no-deps mediapipe==0.10.21 (requirements-nodeps.txt; `make "
+    "install` does it), with protobuf 6.33 and absl-py, attrs, flatbuffers"
 )
 
 
-def detect_person(image: np.ndarray) -> Detection | None:
-    """The most prominent person in an (H, W, 3) uint8 RGB image, with its box,
-    mask and 33 keypoints (pixels, visibility), or None when there is nobody."""
-    try:
-        from mediapipe.python.solutions.pose import Pose
-    except ImportError:
-        raise InputError(f"finding people needs mediapipe: {INSTALL}") from None
-    height, width = image.shape[:2]
-    with Pose(
-        static_image_mode=True, model_complexity=1, enable_segmentation=True
-    ) as pose:
-        result = pose.process(np.ascontiguousarray(image))
-    if result.pose_landmarks is None:
-        return None
-    keypoints = torch.tensor(
-        [
-            [p.x * width, p.y * height, p.visibility]
-            for p in result.pose_landmarks.landmark
+@dataclass
+class PoseEstimate:
+    """BlazePose's view of one person.
+
+    Attributes:
+        keypoints: (33, 3) image pixels ``x, y`` and visibility in [0, 1];
+            landmarks outside the photo are placed too, with low visibility.
+        world: (33, 3) metric landmarks (metres, origin between the hips).
+        mask: (H, W) bool person mask, or None.
+    """
+
+    keypoints: Tensor
+    world: Tensor
+    mask: Tensor | None
+
+    def box(self, width: int, height: int) -> Tensor | None:
+        """The box (4,) of the mask and of every landmark: a person cut off by
+        the frame gets a box of their whole body (it may reach past the image,
+        as CLIFF's boxes do); None when it lies outside the photo."""
+        boxes = [
+            torch.cat([self.keypoints[:, :2].amin(0), self.keypoints[:, :2].amax(0)])
         ]
-    )
-    mask = None
-    if result.segmentation_mask is not None:
-        mask = torch.from_numpy(result.segmentation_mask > MASK_THRESHOLD)
-    box = _box(mask, keypoints, width, height)
+        if self.mask is not None and self.mask.any():
+            ys, xs = torch.nonzero(self.mask, as_tuple=True)
+            boxes.append(torch.stack([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1]))
+        boxes = torch.stack(boxes).float()
+        box = torch.cat([boxes[:, :2].amin(0), boxes[:, 2:].amax(0)])
+        inside = box[2] > 0 and box[3] > 0 and box[0] < width and box[1] < height
+        return box if inside and (box[2:] > box[:2]).all() else None
+
+
+@contextlib.contextmanager
+def _native_stderr_silenced():
+    """Silence what mediapipe's native code writes to stderr (its TFLite and
+    absl start-up lines, and a harmless protobuf 6 message at import)."""
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr to silence
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
+class PoseFinder:
+    """BlazePose, loaded once (about 33 ms per image with ``complexity=1``).
+
+    Args:
+        complexity: 0 (lite), 1 (full, in the wheel) or 2 (heavy); lite and
+            heavy need their model files copied into mediapipe (see README).
+    """
+
+    def __init__(self, complexity: int = 1) -> None:
+        os.environ.setdefault("GLOG_minloglevel", "2")
+        with _native_stderr_silenced():
+            try:
+                from mediapipe.python.solutions.pose import Pose
+            except ImportError:
+                raise InputError(f"finding people needs mediapipe: {INSTALL}") from None
+            self._pose = Pose(
+                static_image_mode=True,
+                model_complexity=complexity,
+                enable_segmentation=True,
+            )
+
+    def close(self) -> None:
+        self._pose.close()
+
+    def __enter__(self) -> PoseFinder:
+        return self
+
+    def __exit__(self, *_) -> None:
+        self.close()
+
+    def __call__(self, image: np.ndarray) -> PoseEstimate | None:
+        """The most prominent person in an (H, W, 3) uint8 RGB image, or None."""
+        with _native_stderr_silenced():  # its first calls log from threads
+            result = self._pose.process(np.ascontiguousarray(image))
+        if result.pose_landmarks is None:
+            return None
+        height, width = image.shape[:2]
+        keypoints = torch.tensor(
+            [
+                [p.x * width, p.y * height, p.visibility]
+                for p in result.pose_landmarks.landmark
+            ]
+        )
+        world = torch.tensor(
+            [[p.x, p.y, p.z] for p in result.pose_world_landmarks.landmark]
+        )
+        mask = None
+        if result.segmentation_mask is not None:
+            mask = torch.from_numpy(result.segmentation_mask > MASK_THRESHOLD)
+        return PoseEstimate(keypoints, world, mask)
+
+    def in_box(self, image: np.ndarray, box: Tensor) -> PoseEstimate | None:
+        """BlazePose on a square crop of ``BOX_CROP_SCALE`` x the longer side
+        of ``box`` (4,) (black outside the photo, resampled to 256 px), its
+        keypoints and mask taken back into the photo's pixels."""
+        height, width = image.shape[:2]
+        x0, y0, x1, y1 = (float(v) for v in box)
+        side = max(x1 - x0, y1 - y0, 1.0) * BOX_CROP_SCALE
+        left, top = (x0 + x1 - side) / 2, (y0 + y1 - side) / 2
+        scale = BOX_CROP_PX / side
+        # pixel centres: crop pixel c samples image point left + (c + 0.5) / scale
+        warp = np.array([[scale, 0, -left * scale], [0, scale, -top * scale]])
+        crop = cv2.warpAffine(
+            np.ascontiguousarray(image), warp, (BOX_CROP_PX, BOX_CROP_PX),
+            flags=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0),
+        )  # fmt: skip
+        found = self(crop)
+        if found is None:
+            return None
+        keypoints = found.keypoints.clone()
+        keypoints[:, :2] = keypoints[:, :2] / scale + torch.tensor([left, top])
+        mask = None
+        if found.mask is not None:
+            back = cv2.warpAffine(
+                found.mask.numpy().astype(np.uint8), warp, (width, height),
+                flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+                borderMode=cv2.BORDER_CONSTANT, borderValue=0,
+            )  # fmt: skip
+            mask = torch.from_numpy(back > 0)
+        return PoseEstimate(keypoints.float(), found.world.float(), mask)
+
+
+def detection_from_pose(
+    found: PoseEstimate, width: int, height: int
+) -> Detection | None:
+    """A person detection from BlazePose's estimate (box:
+    :meth:`PoseEstimate.box`)."""
+    box = found.box(width, height)
     if box is None:
         return None
-    return Detection("person", box, mask, keypoints)
+    return Detection("person", box, found.mask, found.keypoints, world=found.world)
 
 
-def _box(mask, keypoints, width: int, height: int):
-    """The box of the mask and of all 33 landmarks: mediapipe places the ones
-    outside the photo too, so a person cut off by the frame gets a box of
-    their whole body (it may reach past the image, as CLIFF's boxes do)."""
-    boxes = [torch.cat([keypoints[:, :2].amin(0), keypoints[:, :2].amax(0)])]
-    if mask is not None and mask.any():
-        ys, xs = torch.nonzero(mask, as_tuple=True)
-        boxes.append(torch.stack([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1]))
-    boxes = torch.stack(boxes).float()
-    box = torch.cat([boxes[:, :2].amin(0), boxes[:, 2:].amax(0)])
-    inside = box[2] > 0 and box[3] > 0 and box[0] < width and box[1] < height
-    return box if inside and (box[2:] > box[:2]).all() else None
+def detect_person(
+    image: np.ndarray, finder: PoseFinder | None = None
+) -> Detection | None:
+    """The most prominent person in an (H, W, 3) uint8 RGB image, with its box,
+    mask and 33 keypoints (pixels, visibility), or None when there is nobody."""
+    if finder is None:
+        with PoseFinder() as own:
+            return detect_person(image, own)
+    found = finder(image)
+    height, width = image.shape[:2]
+    return None if found is None else detection_from_pose(found, width, height)

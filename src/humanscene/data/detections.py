@@ -35,12 +35,14 @@ from humanscene.scene import Scene, mask_from_rle
 @dataclass
 class Detection:
     """One detected element: category (``"person"`` for people), box, mask and,
-    for people found by :mod:`humanscene.data.detect`, 2D keypoints."""
+    for people seen by BlazePose (:mod:`humanscene.data.detect`), its 33
+    keypoints and metric world landmarks."""
 
     category: str
     box2d: Tensor  # (4,)
     mask: Tensor | None = None  # (H, W) bool
-    keypoints: Tensor | None = None  # (K, 3) pixels and confidence
+    keypoints: Tensor | None = None  # (33, 3) pixels and visibility
+    world: Tensor | None = None  # (33, 3) metres, origin between the hips
 
 
 @dataclass

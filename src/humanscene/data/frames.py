@@ -4,7 +4,8 @@ and their loaders (for training and for evaluating one network).
 :class:`ObjectFrames` gives a frame's image, its objects' 2D boxes,
 categories, occlusion masks, camera and true 3D boxes, and its person's
 true contact-segment boxes (for the graph discriminator); :class:`HumanFrames`
-adds the person's box, body and interaction kind.
+adds the person's box, body, interaction kind and what BlazePose saw of them
+(``blazepose.npz``; zeros where a frame has none).
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ from humanscene.constants import interaction_kind
 from humanscene.data.crops import image_tensor, occlusion_masks
 from humanscene.data.detections import category_ids
 from humanscene.data.images import read_rgb
-from humanscene.data.synth import SynthDataset, read_masks
+from humanscene.data.synth import SynthDataset, read_blazepose, read_masks
+from humanscene.errors import InputError
 from humanscene.geometry.boxes import Box3D
 
 
@@ -63,14 +65,23 @@ class HumanBatch:
     shape: Tensor  # (B, S)
     transl: Tensor  # (B, 3) world root
     kinds: list[str]
+    keypoints: Tensor  # (B, 33, 3) BlazePose's, pixels and visibility (0: none)
+    world: Tensor  # (B, 33, 3) its world landmarks, metres
+    masks: Tensor  # (B, H, W) bool, its person masks
+
+    TENSORS = ("person_boxes", "K", "world_from_camera", "pose", "shape", "transl")
 
     def to(self, device) -> HumanBatch:
-        names = ("person_boxes", "K", "world_from_camera", "pose", "shape", "transl")
         return HumanBatch(
             self.objects.to(device),
-            *(getattr(self, n).to(device) for n in names),
+            *(getattr(self, n).to(device) for n in self.TENSORS),
             self.kinds,
+            *(getattr(self, n).to(device) for n in ("keypoints", "world", "masks")),
         )
+
+    def seen(self) -> dict:
+        """BlazePose's inputs, as ``human_net_inputs`` takes them."""
+        return {"keypoints": self.keypoints, "world": self.world, "masks": self.masks}
 
 
 class ObjectFrames(torch.utils.data.Dataset):
@@ -129,6 +140,19 @@ class HumanFrames(ObjectFrames):
 
     def __init__(self, root, split: str, body, segment_method: str = "plane") -> None:
         super().__init__(root, split, body, segment_method, occlusion=False)
+        self.root = root
+        self.without_blazepose = sum(
+            not (self.data.frames[k] / "blazepose.npz").exists() for k in self.indices
+        )
+
+    def require_blazepose(self) -> None:
+        """Raise unless every frame has ``blazepose.npz`` (a network reads it)."""
+        if self.without_blazepose:
+            raise InputError(
+                f"{self.root}: {self.without_blazepose} of {len(self)} frames have "
+                "no blazepose.npz, which this HumanNet reads; run `humanscene "
+                f"synth --add-keypoints {self.root}`"
+            )
 
     def __getitem__(self, i: int) -> dict:
         item = super().__getitem__(i)
@@ -140,6 +164,15 @@ class HumanFrames(ObjectFrames):
             transl=person.transl,
             kind=interaction_kind(person.interaction),
         )
+        path = self.data.frames[self.indices[i]] / "blazepose.npz"
+        height, width = item["image"].shape[-2:]
+        keypoints, world = torch.zeros(33, 3), torch.zeros(33, 3)
+        mask = torch.zeros(height, width, dtype=torch.bool)
+        if path.exists():
+            seen = read_blazepose(path)
+            if seen.found:
+                keypoints, world, mask = seen.keypoints, seen.world, seen.mask
+        item.update(keypoints=keypoints, world=world, mask=mask)
         return item
 
 
@@ -173,6 +206,9 @@ def collate_people(frames: list[dict]) -> HumanBatch:
         shape=torch.stack([f["shape"] for f in frames]),
         transl=torch.stack([f["transl"] for f in frames]),
         kinds=[f["kind"] for f in frames],
+        keypoints=torch.stack([f["keypoints"] for f in frames]),
+        world=torch.stack([f["world"] for f in frames]),
+        masks=torch.stack([f["mask"] for f in frames]),
     )
 
 

@@ -59,6 +59,40 @@ def read_masks(path: Path, count: int) -> tuple[Tensor, Tensor]:
     return torch.from_numpy(visible.astype(bool)), torch.from_numpy(amodal.astype(bool))
 
 
+@dataclass
+class SeenPose:
+    """``blazepose.npz``: what BlazePose saw of a frame's person (zeros and
+    ``found`` False where it found nobody)."""
+
+    found: bool
+    keypoints: Tensor  # (33, 3) pixels and visibility
+    world: Tensor  # (33, 3) metres
+    mask: Tensor  # (H, W) bool
+
+
+def read_blazepose(path: Path) -> SeenPose:
+    """Read a frame's ``blazepose.npz`` (written by ``humanscene synth``)."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = [data[k] for k in ("found", "keypoints", "world", "mask")]
+    except FileNotFoundError:
+        raise InputError(
+            f"{path}: no such file; run `humanscene synth --add-keypoints "
+            f"{path.parent.parent.parent}` to add BlazePose's keypoints"
+        ) from None
+    except (KeyError, ValueError, OSError, zipfile.BadZipFile) as error:
+        raise InputError(f"{path}: not a blazepose.npz file ({error})") from None
+    found, keypoints, world, mask = arrays
+    if keypoints.shape != (33, 3) or world.shape != (33, 3) or mask.ndim != 2:
+        raise InputError(f"{path}: expected (33, 3) keypoints and world, (H, W) mask")
+    return SeenPose(
+        bool(found),
+        torch.from_numpy(keypoints.astype(np.float32)),
+        torch.from_numpy(world.astype(np.float32)),
+        torch.from_numpy(mask.astype(bool)),
+    )
+
+
 class SynthDataset(torch.utils.data.Dataset):
     """The frames of one split of a humanscene dataset folder.
 

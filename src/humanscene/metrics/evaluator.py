@@ -4,7 +4,8 @@ validation and test alike.
 
 Objects are matched one to one by detection: the i-th predicted object is the
 reconstruction of the i-th ground-truth detection (the Reconstructor keeps
-their order). Bodies are compared in each scene's own camera frame, so a
+their order). Bodies are compared in each scene's own camera frame (their posture
+against the true gravity: thigh elevation and pelvis height), so a
 reconstruction with an estimated camera pose is judged like one with the true
 pose. The image IoU compares the image boxes of the predicted and the true 3D
 boxes (1 for a perfect box, as IoU3D). Physical scores of the predicted body
@@ -29,7 +30,12 @@ from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.iou import iou_2d, iou_3d
 from humanscene.geometry.transforms import camera_to_world, world_to_camera
 from humanscene.metrics.boxes import box_errors, image_boxes
-from humanscene.metrics.columns import BOX_COLUMNS, PHYSICAL_COLUMNS, POSE_COLUMNS
+from humanscene.metrics.columns import (
+    BOX_COLUMNS,
+    PHYSICAL_COLUMNS,
+    POSE_COLUMNS,
+    POSTURE_COLUMNS,
+)
 from humanscene.metrics.physical import (
     contact,
     contact_tolerant,
@@ -38,7 +44,14 @@ from humanscene.metrics.physical import (
     objects_collision_scene,
     penetration_depth,
 )
-from humanscene.metrics.pose import mpjpe, pa_mpjpe, pa_v2v, v2v
+from humanscene.metrics.pose import (
+    mpjpe,
+    pa_mpjpe,
+    pa_v2v,
+    pelvis_height_error,
+    thigh_error,
+    v2v,
+)
 from humanscene.scene import Camera, Scene
 
 
@@ -196,6 +209,10 @@ class Evaluator:
             "pa_mpjpe": pa_mpjpe(joints, true_joints),
             "pa_v2v": pa_v2v(vertices, true_vertices),
         }
+        if true_world_from_camera is not None:  # gravity in the camera frame
+            up = true_world_from_camera[:, 2, :3].to(joints)
+            errors["thigh_error"] = thigh_error(joints, true_joints, up)
+            errors["pelvis_height_error"] = pelvis_height_error(joints, true_joints, up)
         rows = []
         for k, kind in enumerate(kinds):
             row: dict = {"kind": kind}
@@ -279,6 +296,7 @@ def _person_means(people: list[dict]) -> dict:
     """Pose errors, the physical scores against the prediction at the top level,
     and the same against the truth and of the true bodies, nested."""
     out = _means(people, POSE_COLUMNS)
+    out.update(_means([p for p in people if "thigh_error" in p], POSTURE_COLUMNS))
     scored = [p for p in people if "physical" in p]
     out.update(_means([p["physical"] for p in scored], PHYSICAL_COLUMNS))
     for key in ("against_truth", "ground_truth"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import torch
 from torch import Tensor
 
 from humanscene.geometry.procrustes import similarity_procrustes
@@ -34,3 +35,24 @@ def pa_mpjpe(pred: Tensor, gt: Tensor) -> Tensor:
 def pa_v2v(pred: Tensor, gt: Tensor) -> Tensor:
     """V2V after a similarity Procrustes alignment of pred onto gt, mm."""
     return _mean_l2_mm(similarity_procrustes(pred, gt).apply(pred), gt)
+
+
+HIPS, KNEES, PELVIS = (1, 2), (4, 5), 0  # SMPL joint indices
+
+
+def thigh_elevation(joints: Tensor, up: Tensor) -> Tensor:
+    """Degrees (..., 2) of each thigh (hip to knee, SMPL joints (..., 24, 3))
+    above the plane normal to ``up`` (..., 3): 0 sitting, -90 standing."""
+    thighs = joints[..., KNEES, :] - joints[..., HIPS, :]
+    along = (thighs * up[..., None, :]).sum(-1) / thighs.norm(dim=-1).clamp_min(1e-9)
+    return torch.rad2deg(torch.asin(along.clamp(-1.0, 1.0)))
+
+
+def thigh_error(pred: Tensor, gt: Tensor, up: Tensor) -> Tensor:
+    """Mean absolute error (...) of the two thighs' elevation, degrees."""
+    return (thigh_elevation(pred, up) - thigh_elevation(gt, up)).abs().mean(-1)
+
+
+def pelvis_height_error(pred: Tensor, gt: Tensor, up: Tensor) -> Tensor:
+    """The predicted pelvis's height (...) over the true one along ``up``, m."""
+    return ((pred[..., PELVIS, :] - gt[..., PELVIS, :]) * up).sum(-1)

@@ -11,6 +11,7 @@ from humanscene.metrics.columns import (
     COLUMNS,
     PHYSICAL_COLUMNS,
     POSE_COLUMNS,
+    POSTURE_COLUMNS,
 )
 
 CORRUPTION_UNITS = {"penetration": "m", "floating": "m", "overlap": "m",
@@ -55,7 +56,7 @@ def object_metrics_markdown(metrics: dict) -> str:
 
 def human_metrics_markdown(metrics: dict) -> str:
     """One HumanNet's evaluation: overall, then per interaction kind."""
-    columns = (*POSE_COLUMNS, *PHYSICAL_COLUMNS)
+    columns = (*POSE_COLUMNS, *POSTURE_COLUMNS, *PHYSICAL_COLUMNS)
     return grouped_table(metrics, columns, "per_interaction", "kind", "people")
 
 
@@ -72,7 +73,7 @@ def report_markdown(runs: dict[str, dict], source: str = "") -> str:
     tables = {
         "Table 1: scene reconstruction":
             ("iou3d", "iou_bev", "iou_2d", "non_collision", "contact"),
-        "Table 3: human reconstruction": POSE_COLUMNS,
+        "Table 3: human reconstruction": (*POSE_COLUMNS, *POSTURE_COLUMNS),
         "Table 4: object reconstruction":
             ("iou3d", "iou_bev", "center_error", "yaw_error", "seconds_per_frame"),
     }  # fmt: skip
@@ -80,7 +81,7 @@ def report_markdown(runs: dict[str, dict], source: str = "") -> str:
         parts.append(f"## {title}\n")
         parts.append(markdown_table(
             ["Method", *titles(columns)],
-            [[n, *(cell(m[c], c) for c in columns)] for n, m in runs.items()],
+            [[n, *(cell(m.get(c), c) for c in columns)] for n, m in runs.items()],
         ))  # fmt: skip
     columns = ("mpjpe", "v2v", "non_collision", "contact", "contact_tolerant")
     truth = ("non_collision", "contact")

@@ -34,6 +34,19 @@ rotation, left with the heading within half a bin and the tilt. In training the
 true bin is used (:func:`heading_targets`), at inference the most likely one.
 docs/results.md measures what each extension buys.
 
+``pose_input`` and ``mask_input`` (extensions, off in the paper's network)
+give it what BlazePose (:mod:`humanscene.data.detect`) sees of the person,
+inputs that look alike in renders and photos (as STRAPS, Sengupta et al. 2020,
+learns from silhouettes and joints): the 33 keypoints in the crop's [-1, 1]
+coordinates with their visibility, the 33 metric world landmarks and a flag
+that BlazePose found the person (199 numbers, zero where it did not), through
+an MLP (199 -> 512 -> 2048) added to the feature; and the person mask, cut to
+the crop, as a fourth input plane of the trunk (its weights start at zero).
+Training drops them at random (:mod:`humanscene.train.human`), so missing or
+wrong keypoints do not break it. ``backbone="efficientnet_lite0"`` is the
+ImageNet-pretrained trunk (:mod:`humanscene.models.backbones`), its 1280
+pooled numbers taken to 2048 by a linear layer.
+
 Frames: the regressed root rotation is in the *camera-aligned body frame*: the
 body model's canonical frame (z up, facing -y) turned by ``CAMERA_FROM_BODY``
 into the camera's (x right, y down, z forward), so identity is a person
@@ -54,7 +67,7 @@ from torch import Tensor, nn
 
 from humanscene.body import BodyModel, load_body_model
 from humanscene.config import HumanNetConfig
-from humanscene.data.crops import crop_images
+from humanscene.data.crops import crop_images, crop_masks
 from humanscene.geometry.boxes2d import (
     box_centre,
     box_size,
@@ -63,12 +76,15 @@ from humanscene.geometry.boxes2d import (
 )
 from humanscene.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix, rotation_z
 from humanscene.geometry.transforms import floor_hits, ray_directions
-from humanscene.models.backbones import ResNetTrunk
+from humanscene.models.backbones import ResNetTrunk, build_trunk
 from humanscene.models.relation import RelationNet
 
 FEATURE_DIM = 2048
 BOX_INFO_DIM = 3
 FLOOR_INFO_DIM = 8
+LANDMARKS = 33
+POSE_INPUT_DIM = 2 * LANDMARKS * 3 + 1
+KEYPOINT_RANGE = 3.0  # crop coordinates are clamped to [-3, 3]
 CROP_SAMPLING = 2  # roi_align samples a side per crop pixel (data/crops.py)
 CAMERA_INIT = (0.9, 0.0, 0.0)
 
@@ -223,9 +239,30 @@ class HumanParams:
     heading_logits: Tensor | None = None
 
 
-def _pool(trunk: ResNetTrunk) -> nn.Module:
-    """Pool a trunk's map to 2048 numbers: 2048 x 1 x 1 or 512 x 2 x 2."""
-    return nn.AdaptiveAvgPool2d(1 if trunk.out_channels == FEATURE_DIM else 2)
+def _pool(trunk: nn.Module) -> nn.Module:
+    """Pool a trunk's map to 2048 numbers: 2048 x 1 x 1 or 512 x 2 x 2 for the
+    ResNets, 1280 x 1 x 1 then a linear layer for EfficientNet."""
+    if trunk.out_channels in (FEATURE_DIM, FEATURE_DIM // 4):
+        return nn.AdaptiveAvgPool2d(1 if trunk.out_channels == FEATURE_DIM else 2)
+    return nn.Sequential(
+        nn.AdaptiveAvgPool2d(1),
+        nn.Flatten(),
+        nn.Linear(trunk.out_channels, FEATURE_DIM),
+    )
+
+
+def pose_input(keypoints: Tensor, world: Tensor, crop_boxes: Tensor) -> Tensor:
+    """(B, 199) BlazePose input of people: keypoints (B, 33, 3) (pixels and
+    visibility, all zero where BlazePose found nobody) in the crop's [-1, 1]
+    coordinates, world landmarks (B, 33, 3) and a found flag."""
+    centre = box_centre(crop_boxes)[:, None]
+    half = box_size(crop_boxes)[:, None, :1] / 2
+    found = (keypoints[..., 2] > 0).any(dim=1, keepdim=True).to(keypoints)
+    uv = ((keypoints[..., :2] - centre) / half).clamp(-KEYPOINT_RANGE, KEYPOINT_RANGE)
+    points = torch.cat([uv, keypoints[..., 2:]], dim=-1) * found[:, :, None]
+    return torch.cat(
+        [points.flatten(1), (world * found[:, :, None]).flatten(1), found], 1
+    )
 
 
 class HumanNet(nn.Module):
@@ -238,8 +275,8 @@ class HumanNet(nn.Module):
             (anny's phenotypes lie in [0, 1]): the regressor then works on
             logits and a sigmoid maps them into the range; None for unbounded
             shapes (SMPL betas).
-        backbone: the person trunk, ``"resnet50"`` (paper), ``"resnet18"`` or
-            ``"resnet34"``.
+        backbone: the person trunk, ``"resnet50"`` (paper), ``"resnet18"``,
+            ``"resnet34"`` or ``"efficientnet_lite0"`` (ImageNet-pretrained).
         crop_size: side of the square person crop (paper 224).
         crop_scale: crop side over the longer side of the person box.
         relation: add the RelationNet feature against the frame's objects.
@@ -248,6 +285,8 @@ class HumanNet(nn.Module):
         floor_info: read the floor information (see the module docstring).
         positive_scale: with ``floor_info``, keep the crop scale positive.
         heading_bins: classify the root's heading into this many bins (0: none).
+        pose_input: read BlazePose's keypoints and world landmarks.
+        mask_input: read BlazePose's person mask as a fourth input plane.
         iterations: iterative-regressor steps.
         hidden: width of the regressor's two hidden layers.
         dropout: dropout after each of them.
@@ -275,6 +314,8 @@ class HumanNet(nn.Module):
         floor_info: bool = True,
         positive_scale: bool = True,
         heading_bins: int = 12,
+        pose_input: bool = False,
+        mask_input: bool = False,
         iterations: int = 3,
         hidden: int = 1024,
         dropout: float = 0.5,
@@ -290,7 +331,8 @@ class HumanNet(nn.Module):
         self.object_crop_size = object_crop_size
         self.positive_scale = positive_scale
         self.heading_bins, self.iterations = heading_bins, iterations
-        self.trunk = ResNetTrunk(backbone, backbone_weights)
+        self.mask_input = mask_input
+        self.trunk = build_trunk(backbone, backbone_weights, int(mask_input))
         self.pool = _pool(self.trunk)
         self.object_trunk = self.relation = None
         if relation:
@@ -303,6 +345,11 @@ class HumanNet(nn.Module):
         if floor_info:
             self.floor_encoder = nn.Sequential(
                 nn.Linear(FLOOR_INFO_DIM, 256), nn.ReLU(), nn.Linear(256, FEATURE_DIM)
+            )
+        self.pose_encoder = None
+        if pose_input:
+            self.pose_encoder = nn.Sequential(
+                nn.Linear(POSE_INPUT_DIM, 512), nn.ReLU(), nn.Linear(512, FEATURE_DIM)
             )
         state_dim = 6 * pose_joints + shape_dim + 3
         self.regressor = nn.Sequential(
@@ -326,6 +373,11 @@ class HumanNet(nn.Module):
         self.register_buffer("mean_pose", mean_pose.reshape(-1).clone())
         self.register_buffer("mean_shape", torch.zeros(shape_dim))
         self.register_buffer("mean_camera", torch.tensor(CAMERA_INIT))
+
+    @property
+    def reads_blazepose(self) -> bool:
+        """Whether it reads BlazePose's keypoints or mask."""
+        return self.pose_encoder is not None or self.mask_input
 
     def shape_values(self, raw: Tensor) -> Tensor:
         """Body-model shape parameters from the regressor's raw numbers."""
@@ -367,11 +419,13 @@ class HumanNet(nn.Module):
         object_frames: Tensor | None = None,
         floor: Tensor | None = None,
         heading: Tensor | None = None,
+        pose: Tensor | None = None,
     ) -> HumanParams:
         """Regress B people.
 
         Args:
-            crops: (B, 3, S, S) normalised square person crops.
+            crops: (B, 3, S, S) normalised square person crops (with
+                ``mask_input``, a fourth plane: the person mask in [0, 1]).
             crop_boxes: (B, 4) their image boxes (square, see
                 :func:`person_crop_boxes`).
             K: (B, 3, 3) each person's camera intrinsics.
@@ -382,26 +436,32 @@ class HumanNet(nn.Module):
                 is an unknown camera pose).
             heading: (B,) heading bins to build the root from (training, see
                 :func:`heading_targets`); None takes the most likely ones.
+            pose: (B, 199) :func:`pose_input` (with ``pose_input``; None is
+                BlazePose finding nobody).
         """
         x = self.features(crops, crop_boxes, object_crops, object_boxes, object_frames)
         if self.floor_encoder is not None:
             if floor is None:
                 floor = x.new_zeros(len(x), FLOOR_INFO_DIM)
             x = x + self.floor_encoder(floor.to(x))
+        if self.pose_encoder is not None:
+            if pose is None:
+                pose = x.new_zeros(len(x), POSE_INPUT_DIM)
+            x = x + self.pose_encoder(pose.to(x))
         x = torch.cat([x, bbox_info(crop_boxes.float(), K.float()).to(x)], dim=1)
         batch = len(x)
-        pose = self.mean_pose.expand(batch, -1).to(x)
+        joints = self.mean_pose.expand(batch, -1).to(x)
         shape = self.mean_shape.expand(batch, -1).to(x)
         camera = self.mean_camera.expand(batch, -1).to(x)
         for _ in range(self.iterations):
-            hidden = self.regressor(torch.cat([x, pose, shape, camera], dim=1))
-            pose = pose + self.decoders[0](hidden)
+            hidden = self.regressor(torch.cat([x, joints, shape, camera], dim=1))
+            joints = joints + self.decoders[0](hidden)
             shape = shape + self.decoders[1](hidden)
             camera = camera + self.decoders[2](hidden)
-        pose, shape, camera = pose.float(), shape.float(), camera.float()
+        joints, shape, camera = joints.float(), shape.float(), camera.float()
         if floor is not None and self.floor_encoder is not None:
             camera = floor_scaled_camera(camera, floor.float(), self.positive_scale)
-        rotations = rot6d_to_matrix(pose.view(batch, self.pose_joints, 6))
+        rotations = rot6d_to_matrix(joints.view(batch, self.pose_joints, 6))
         logits = None
         if self.heading is not None:
             logits = self.heading(hidden).float()
@@ -469,14 +529,33 @@ def human_net_inputs(
     object_boxes: Tensor | None = None,
     object_frames: Tensor | None = None,
     world_from_camera: Tensor | None = None,
+    keypoints: Tensor | None = None,
+    world: Tensor | None = None,
+    masks: Tensor | None = None,
+    person_images: Tensor | None = None,
+    object_images: Tensor | None = None,
 ) -> dict:
-    """``net``'s keyword inputs for one person per image (B images, (B, 4)
-    person boxes, (B, 3, 3) intrinsics), with ``relation`` the images' object
-    boxes, with ``floor_info`` the (B, 4, 4) camera poses (None: unknown): the
-    one preprocessing path of training, evaluation and inference."""
+    """``net``'s keyword inputs for B people (their (B, 4) boxes and (B, 3, 3)
+    intrinsics) in images (N, 3, H, W): person b is in image
+    ``person_images[b]`` (by default image b); with ``relation`` the object
+    boxes, the person each is related to (``object_frames``) and the image it
+    is cut from (``object_images``, by default the same), with ``floor_info``
+    the (B, 4, 4) camera poses (None: unknown), with ``pose_input``
+    BlazePose's keypoints and world landmarks (B, 33, 3) and with
+    ``mask_input`` its person masks (B, H, W) (None: not found): the one
+    preprocessing path of training, evaluation and inference."""
     crop_boxes = person_crop_boxes(person_boxes, net.crop_scale)
-    frames = torch.arange(len(images), device=images.device)
+    frames = person_images
+    if frames is None:
+        frames = torch.arange(len(person_boxes), device=images.device)
+    if object_images is None:
+        object_images = object_frames
     crops = crop_images(images, crop_boxes, frames, net.crop_size, CROP_SAMPLING)
+    if net.mask_input:
+        if masks is None:
+            masks = images.new_zeros(len(person_boxes), *images.shape[-2:])
+        planes = crop_masks(masks, crop_boxes.float(), net.crop_size)
+        crops = torch.cat([crops, planes.to(crops)], dim=1)
     inputs = {
         "crops": crops.contiguous(memory_format=torch.channels_last),
         "crop_boxes": crop_boxes,
@@ -491,12 +570,17 @@ def human_net_inputs(
         if object_boxes is None or object_frames is None:
             raise ValueError("this HumanNet relates people to objects; pass them")
         object_crops = crop_images(
-            images, object_boxes, object_frames, net.object_crop_size, CROP_SAMPLING
+            images, object_boxes, object_images, net.object_crop_size, CROP_SAMPLING
         )
         inputs.update(
             object_crops=object_crops.contiguous(memory_format=torch.channels_last),
             object_boxes=object_boxes,
             object_frames=object_frames,
+        )
+    if net.pose_encoder is not None and keypoints is not None:
+        world = torch.zeros_like(keypoints) if world is None else world
+        inputs["pose"] = pose_input(
+            keypoints.float(), world.float(), crop_boxes.float()
         )
     return inputs
 
@@ -524,6 +608,8 @@ def build_human_net(config: HumanNetConfig, body: BodyModel | None = None) -> Hu
         floor_info=config.floor_info,
         positive_scale=config.positive_scale,
         heading_bins=config.heading_bins,
+        pose_input=config.pose_input,
+        mask_input=config.mask_input,
         iterations=config.iterations,
         hidden=config.hidden,
         dropout=config.dropout,

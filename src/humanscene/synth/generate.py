@@ -5,13 +5,20 @@ Layout of a dataset folder::
     synth.json                 the settings it was made with
     splits.json                {"train": [rooms], "val": [...], "test": [...]}
     room_00000/room.json       the whole room: size, every piece (box, parts)
-    room_00000/frame_000/      rgb.png, depth.png (mm, 16 bit), masks.npz, scene.json
+    room_00000/frame_000/      rgb.png, depth.png (mm, 16 bit), masks.npz, scene.json,
+                               blazepose.npz
 
 ``masks.npz`` holds ``visible`` and ``amodal`` (K, H, W) bool masks and
 ``names`` (K,): the frame's objects in the order of ``scene.json``, then the
-person. Every room draws its random numbers from ``(seed, room index)``, so a
-dataset is the same whatever the sharding, and the same seed gives the same
-files byte for byte.
+person. ``blazepose.npz`` holds what BlazePose (mediapipe) sees of the person
+in the rendered image, run in the true person box as it is run on photos:
+``found`` (bool), ``keypoints`` (33, 3: pixels and visibility), ``world``
+(33, 3: metres) and ``mask`` (H, W) bool; networks learn from its real
+errors. Each frame's camera is the room's static one, or with
+``handheld`` a handheld camera drawn for that frame's person. Every room
+draws its random numbers from ``(seed, room index)``, so a dataset is the
+same whatever the sharding, and the same seed gives the same files byte for
+byte.
 """
 
 from __future__ import annotations
@@ -32,11 +39,12 @@ from tqdm import tqdm
 
 from humanscene.body import load_body_model
 from humanscene.constants import interaction_kind
+from humanscene.data.detect import LANDMARKS, PoseEstimate, PoseFinder
 from humanscene.errors import InputError
 from humanscene.files import umask, write_atomic
 from humanscene.geometry.transforms import projected_box, transform_points
 from humanscene.render.renderer import Light, Renderer, View
-from humanscene.scene import Human, Scene, SceneObject
+from humanscene.scene import Camera, Human, Scene, SceneObject
 from humanscene.synth.meshes import (
     face_groups,
     person_colors,
@@ -49,7 +57,7 @@ from humanscene.synth.people import (
     feasible_interactions,
     vertex_groups,
 )
-from humanscene.synth.room import Room, make_room, place_camera
+from humanscene.synth.room import Room, handheld_camera, make_room, place_camera
 
 MANIFEST = "synth.json"
 SPLITS = "splits.json"
@@ -69,6 +77,10 @@ class SynthConfig:
         frames_per_room: frames per room, each with the person in a new placement.
         seed: the random seed.
         width, height: image size in pixels.
+        handheld: share of frames photographed by a handheld camera
+            (:func:`~humanscene.synth.room.handheld_camera`) instead of the
+            room's static one; 0 draws no random numbers for it.
+        keypoints: run BlazePose on every frame (``blazepose.npz``).
     """
 
     rooms: int
@@ -76,6 +88,8 @@ class SynthConfig:
     seed: int
     width: int = 384
     height: int = 216
+    handheld: float = 0.0
+    keypoints: bool = True
 
 
 @dataclass
@@ -88,6 +102,7 @@ class Frame:
     visible: np.ndarray  # (K, H, W) bool
     amodal: np.ndarray  # (K, H, W) bool
     names: list[str]
+    pose: PoseEstimate | None = None  # BlazePose on ``color``, when run
 
 
 def room_name(index: int) -> str:
@@ -128,13 +143,16 @@ class RoomRenderer:
     def __init__(self, room: Room, body, renderer) -> None:
         self.room, self.body, self.renderer = room, body, renderer
         self.meshes = room_meshes(room)
-        self.view = View.from_camera(room.camera)
         self.light = Light(room.light)
         self.faces = body.faces.numpy()
         self.face_groups = face_groups(self.faces, vertex_groups(body))
 
-    def frame(self, person: Person, colors, meta: dict) -> Frame:
-        room, camera = self.room, self.room.camera
+    def frame(
+        self, person: Person, colors, meta: dict, camera: Camera | None = None
+    ) -> Frame:
+        """The person rendered in the room by ``camera`` (the room's by default)."""
+        room = self.room
+        camera = room.camera if camera is None else camera
         person_id = len(room.furniture)
         meshes = self.meshes + person_meshes(
             person.vertices, self.face_groups, colors, person_id
@@ -147,7 +165,8 @@ class RoomRenderer:
                 person_id
             ]
 
-        out = self.renderer.render(meshes, self.view, self.light, amodal=entering)
+        view = View.from_camera(camera)
+        out = self.renderer.render(meshes, view, self.light, amodal=entering)
         amodal = dict(zip(entering(out.instance), out.amodal, strict=True))
         camera_from_world = camera.camera_from_world.double()
         k = camera.K.double()
@@ -251,7 +270,15 @@ def _room_frames(
             "frame": len(frames),
             "generator": "humanscene.synth",
         }
-        frames.append(room_renderer.frame(person, person_colors(rng), meta))
+        camera = None
+        if config.handheld > 0 and rng.random() < config.handheld:
+            facing = (person.pose[0] @ np.array([0.0, -1.0, 0.0]))[:2]
+            camera = handheld_camera(
+                room, person.vertices, facing, rng, config.width, config.height
+            )
+        meta["camera"] = "static" if camera is None else "handheld"
+        colors = person_colors(rng)
+        frames.append(room_renderer.frame(person, colors, meta, camera))
     return frames
 
 
@@ -287,6 +314,10 @@ def write_frame(folder: Path, frame: Frame) -> None:
             names=np.array(frame.names),
         )
         frame.scene.save(staging / "scene.json")
+        if frame.pose is not None or frame.scene.meta.get("blazepose") == "not found":
+            save_npz(
+                staging / "blazepose.npz", **pose_arrays(frame.pose, frame.depth.shape)
+            )
         staging.chmod(0o777 & ~umask())
         if folder.exists():
             shutil.rmtree(folder)
@@ -294,6 +325,54 @@ def write_frame(folder: Path, frame: Frame) -> None:
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
+
+
+def pose_arrays(pose: PoseEstimate | None, shape: tuple[int, int]) -> dict:
+    """``blazepose.npz``'s arrays of an estimate (zeros, ``found`` False, for None)."""
+    if pose is None:
+        return {
+            "found": np.array(False),
+            "keypoints": np.zeros((LANDMARKS, 3), np.float32),
+            "world": np.zeros((LANDMARKS, 3), np.float32),
+            "mask": np.zeros(shape, bool),
+        }
+    mask = np.zeros(shape, bool) if pose.mask is None else pose.mask.numpy()
+    return {
+        "found": np.array(True),
+        "keypoints": pose.keypoints.numpy().astype(np.float32),
+        "world": pose.world.numpy().astype(np.float32),
+        "mask": mask,
+    }
+
+
+def see_people(frames: list[Frame], finder: PoseFinder) -> None:
+    """BlazePose on each frame's person, inside their true box (as on photos)."""
+    for frame in frames:
+        frame.pose = finder.in_box(frame.color, frame.scene.humans[0].box2d)
+        if frame.pose is None:
+            frame.scene.meta["blazepose"] = "not found"
+
+
+def add_keypoints(root: str | Path, progress: bool = True) -> int:
+    """Write ``blazepose.npz`` into every frame of a dataset that lacks it
+    (datasets made with ``keypoints=False`` or before it existed); returns
+    how many frames it ran on."""
+    from humanscene.data.images import read_rgb
+    from humanscene.data.synth import SynthDataset
+
+    folders = [
+        folder
+        for folder in SynthDataset(root, "all").frames
+        if not (folder / "blazepose.npz").exists()
+    ]
+    with PoseFinder() as finder:
+        for folder in tqdm(folders, desc="frames", unit="frame", disable=not progress):
+            scene = Scene.load(folder / "scene.json")
+            image = read_rgb(folder / "rgb.png")
+            pose = finder.in_box(image, scene.humans[0].box2d)
+            arrays = pose_arrays(pose, image.shape[:2])
+            save_npz(folder / "blazepose.npz", **arrays)
+    return len(folders)
 
 
 def room_record(room: Room) -> dict:
@@ -376,11 +455,14 @@ def run_synth(
     write_atomic(out / SPLITS, json.dumps(splits(config), indent=1))
     body = load_body_model("anny")
     renderer = Renderer(config.width, config.height)
+    finder = PoseFinder() if config.keypoints else None
     index, count = shard
     rooms = range(index, config.rooms, count)
     summary = {"rooms": 0, "frames": 0, "attempts": 0, "rejections": {}}
     for r in tqdm(rooms, desc="rooms", unit="room", disable=not progress):
         room, frames, placer = generate_room(config, r, body, renderer)
+        if finder is not None:
+            see_people(frames, finder)
         folder = out / room_name(r)
         folder.mkdir(parents=True, exist_ok=True)
         write_atomic(folder / "room.json", json.dumps(room_record(room)))

@@ -1,5 +1,5 @@
-"""Rooms: floor at z = 0, four walls, 3-8 pieces of furniture, and a static
-PROX-like camera.
+"""Rooms: floor at z = 0, four walls, 3-8 pieces of furniture, a static
+PROX-like camera, and handheld cameras like people's photos.
 
 The room spans ``[-W/2, W/2] x [-D/2, D/2]``. Beds, sofas, cabinets, shelves
 and desks stand with their backs to a wall; tables stand free; chairs stand
@@ -11,6 +11,12 @@ down, looking into the room; its focal length is PROX's colour camera's
 the top of the view still shows the head of a 1.85 m person 2.5 m away (a low
 camera cannot look steeply down and see standing people whole): about 16
 degrees at 1.2 m, 31 at 2.0 m.
+
+A handheld camera (:func:`handheld_camera`) is drawn per frame for a placed
+person instead: 1.0-1.8 m high, level or pitched a little, a phone's field of
+view (55-75 degrees across), in front of or beside the person at the distance
+where their body fills from a fifth of the image height to past its edges (a
+portrait: the head kept in view, the legs cut off).
 """
 
 from __future__ import annotations
@@ -232,18 +238,28 @@ def make_room(rng: np.random.Generator, max_objects: int = 8) -> Room:
 
 def prox_intrinsics(width: int, height: int) -> torch.Tensor:
     """PROX colour-camera intrinsics scaled to the image (centred principal point)."""
-    focal = PROX_FOCAL_PX * width / PROX_WIDTH_PX
+    return focal_intrinsics(PROX_FOCAL_PX * width / PROX_WIDTH_PX, width, height)
+
+
+def focal_intrinsics(focal: float, width: int, height: int) -> torch.Tensor:
+    """K of a focal length in pixels with the principal point at the centre."""
     return torch.tensor(
         [[focal, 0.0, width / 2], [0.0, focal, height / 2], [0.0, 0.0, 1.0]]
     )
 
 
 def look_camera(
-    position: np.ndarray, yaw: float, pitch: float, width: int, height: int
+    position: np.ndarray,
+    yaw: float,
+    pitch: float,
+    width: int,
+    height: int,
+    K: torch.Tensor | None = None,
 ) -> Camera:
     """A level camera at ``position`` looking along ``yaw``, pitched down by ``pitch``.
 
-    ``yaw`` is the heading of the optical axis in the world (0: +y).
+    ``yaw`` is the heading of the optical axis in the world (0: +y); ``K``
+    the intrinsics (PROX's scaled to the image by default).
     """
     forward = np.array(
         [np.sin(yaw) * np.cos(pitch), np.cos(yaw) * np.cos(pitch), -np.sin(pitch)]
@@ -255,7 +271,7 @@ def look_camera(
     world_from_camera[:3, :3] = np.stack([right, down, forward], axis=1)
     world_from_camera[:3, 3] = position
     return Camera(
-        prox_intrinsics(width, height),
+        prox_intrinsics(width, height) if K is None else K,
         width,
         height,
         torch.tensor(world_from_camera, dtype=torch.float32),
@@ -310,3 +326,56 @@ def place_camera(
             height,
         )
     raise RuntimeError("no free spot for the camera")  # rooms are re-drawn on this
+
+
+HANDHELD_HEIGHT = (1.0, 1.8)  # metres
+HANDHELD_FOV = (55.0, 75.0)  # degrees across the image
+HANDHELD_FILL = (0.2, 1.6)  # body height over image height; past 1 cuts it off
+HANDHELD_MAX_PITCH = 30.0  # degrees up or down
+HANDHELD_MIN_DISTANCE = 0.6  # metres from the body's axis
+
+
+def handheld_camera(
+    room: Room,
+    vertices: np.ndarray,
+    facing: np.ndarray,
+    rng: np.random.Generator,
+    width: int,
+    height: int,
+    attempts: int = 40,
+) -> Camera | None:
+    """A photo of the person with world ``vertices`` (V, 3) facing along
+    ``facing`` (2,): taken from within 80 degrees of their front (from
+    anywhere one time in five), by a camera standing in the room clear of
+    the furniture; None when no spot is found."""
+    hfov = np.radians(rng.uniform(*HANDHELD_FOV))
+    focal = width / 2 / np.tan(hfov / 2)
+    K = focal_intrinsics(float(focal), width, height)
+    low, high = float(vertices[:, 2].min()), float(vertices[:, 2].max())
+    span = high - low
+    centre = vertices[:, :2].mean(0)
+    front = np.arctan2(facing[0], facing[1])
+    for _ in range(attempts):
+        fill = rng.uniform(*HANDHELD_FILL)
+        distance = max(span * focal / (fill * height), HANDHELD_MIN_DISTANCE)
+        spread = np.pi if rng.random() < 0.2 else np.radians(80)
+        azimuth = front + rng.uniform(-spread, spread)
+        eye_xy = centre + distance * np.array([np.sin(azimuth), np.cos(azimuth)])
+        spot = eye_xy + np.array([[0.2, 0.2], [-0.2, 0.2], [-0.2, -0.2], [0.2, -0.2]])
+        if not room.free(spot):
+            continue
+        eye_z = rng.uniform(*HANDHELD_HEIGHT)
+        # aim at the middle of what the frame holds: the whole body, or from
+        # the head down as far as the frame reaches
+        shown = span / max(fill, 1.0)
+        target_z = high + 0.04 * shown - shown / 2 if fill > 1 else (low + high) / 2
+        to_target = centre - eye_xy
+        pitch = np.arctan2(eye_z - target_z, np.linalg.norm(to_target))
+        pitch += np.radians(rng.normal(0.0, 2.0))
+        if abs(np.degrees(pitch)) > HANDHELD_MAX_PITCH:
+            continue
+        yaw = np.arctan2(to_target[0], to_target[1]) + rng.normal(0.0, 0.04)
+        return look_camera(
+            np.array([*eye_xy, eye_z]), float(yaw), float(pitch), width, height, K
+        )
+    return None

@@ -22,6 +22,7 @@ from torch import Tensor
 
 from humanscene.body.segments import segment_boxes
 from humanscene.config import HumanTrainConfig
+from humanscene.data.augment import photometric
 from humanscene.data.frames import HumanBatch, HumanFrames
 from humanscene.errors import InputError
 from humanscene.evaluate import add_person_batch, evaluate_human_net, true_params
@@ -71,6 +72,17 @@ class HumanModule(AdversarialModule):
             )
         super().__init__(config, build_human_net(config.model, body), body, deg)
 
+    def on_fit_start(self) -> None:
+        if self.net.reads_blazepose:
+            for loader in (self.trainer.train_dataloader, *self._val_loaders()):
+                loader.dataset.require_blazepose()
+
+    def _val_loaders(self) -> list:
+        loaders = self.trainer.val_dataloaders
+        if loaders is None:
+            return []
+        return loaders if isinstance(loaders, list) else [loaders]
+
     @staticmethod
     def body_model(config: HumanTrainConfig):
         """The body model the HumanNet config names."""
@@ -97,13 +109,41 @@ class HumanModule(AdversarialModule):
             + c.lambda_heading * terms.heading
         )
 
-    def human_loss(self, batch: HumanBatch, person_boxes: Tensor):
-        """The weighted loss for crops around ``person_boxes``; also the
-        prediction's camera-frame vertices and the unweighted terms."""
+    def kept(self, count: int, dropout: float) -> Tensor:
+        """(count,) bool: True for each of ``count`` items that dropout keeps."""
+        return torch.rand(count, generator=self.generator) >= dropout
+
+    def dropped(self, seen: dict) -> dict:
+        """BlazePose's inputs with training dropout: whole people's keypoints
+        (``pose_dropout``), single landmarks (``keypoint_dropout``) and masks
+        (``mask_dropout``) set to nothing found."""
+        c, keypoints = self.config, seen["keypoints"]
+        people = len(keypoints)
+        keep = self.kept(people, c.pose_dropout)[:, None]
+        keep = keep & self.kept(people * 33, c.keypoint_dropout).view(people, 33)
+        keep = keep.to(keypoints.device)
+        masks = (
+            seen["masks"]
+            & self.kept(people, c.mask_dropout).to(keypoints.device)[:, None, None]
+        )
+        return {
+            "keypoints": keypoints * keep[..., None],
+            "world": seen["world"] * keep[..., None],
+            "masks": masks,
+        }
+
+    def human_loss(self, batch: HumanBatch, person_boxes: Tensor, images=None):
+        """The weighted loss for crops around ``person_boxes`` (in ``images``,
+        the batch's by default); also the prediction's camera-frame vertices
+        and the unweighted terms."""
         objects = batch.objects
+        images = objects.images if images is None else images
+        seen = batch.seen()
+        if self.training and self.net.reads_blazepose:
+            seen = self.dropped(seen)
         inputs = human_net_inputs(
-            self.net, objects.images, person_boxes, batch.K, objects.boxes2d,
-            objects.frames, batch.world_from_camera,
+            self.net, images, person_boxes, batch.K, objects.boxes2d,
+            objects.frames, batch.world_from_camera, **seen,
         )  # fmt: skip
         if self.training and "floor" in inputs and self.config.floor_dropout > 0:
             draw = torch.rand(len(person_boxes), 1, device=person_boxes.device)
@@ -166,8 +206,11 @@ class HumanModule(AdversarialModule):
         return real, fake
 
     def training_step(self, batch: HumanBatch, _):
-        boxes = self.jittered(batch.person_boxes, batch.objects.images)
-        loss, vertices, terms = self.human_loss(batch, boxes)
+        images = batch.objects.images
+        boxes = self.jittered(batch.person_boxes, images)
+        if self.config.photometric:
+            images = photometric(images, self.generator)
+        loss, vertices, terms = self.human_loss(batch, boxes, images)
         self.optimise(
             loss, terms, lambda: self.adversarial_graphs(vertices, batch), len(boxes)
         )
