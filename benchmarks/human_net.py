@@ -2,7 +2,10 @@
 network (person trunk, object trunk for RelationNet, iterative regressor) and
 the anny body model, at the paper configuration (ResNet-50 at 224 px, objects
 ResNet-34 at 128 px) and the light one (ResNet-18 at 128 px, objects ResNet-18
-at 64 px), float32 and bf16 autocast.
+at 64 px) and the photo one (the light one with the pretrained
+EfficientNet-Lite0 at 160 px reading BlazePose's keypoints and mask), float32
+and bf16 autocast; then BlazePose itself (mediapipe, in the person's box) on
+matplotlib's Grace Hopper photo, the photo configuration's extra input.
 
     python benchmarks/human_net.py [--repeats 20]
 """
@@ -37,7 +40,10 @@ def main() -> None:
     K = torch.tensor([[[212.0, 0, 192], [0, 212, 108], [0, 0, 1]]])
     body = load_body_model("anny")
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
-    for name in ("paper", "light"):
+    keypoints = torch.rand(1, 33, 3, generator=g) * torch.tensor([384.0, 216, 1])
+    seen = {"keypoints": keypoints, "world": torch.rand(1, 33, 3, generator=g),
+            "masks": torch.rand(1, 216, 384, generator=g) > 0.5}  # fmt: skip
+    for name in ("paper", "light", "photo"):
         config = apply_preset(HumanTrainConfig(), name).model
         net = build_human_net(config, body).eval().to(memory_format=torch.channels_last)
         for precision in ("float32", "bf16"):
@@ -47,7 +53,9 @@ def main() -> None:
                     torch.no_grad(),
                     torch.autocast("cpu", torch.bfloat16, enabled=precision == "bf16"),
                 ):
-                    inputs = human_net_inputs(net, image, person, K, boxes, frames)
+                    inputs = human_net_inputs(
+                        net, image, person, K, boxes, frames, **seen
+                    )
                     pred = net(**inputs)
                 camera_frame_body(body, pred)
 
@@ -63,6 +71,33 @@ def main() -> None:
                 f"{precision:7s}: median {1000 * statistics.median(times):.1f} ms, "
                 f"min {1000 * min(times):.1f} ms"
             )
+    blazepose(args.repeats)
+
+
+def blazepose(repeats: int) -> None:
+    """BlazePose in a person's box on a real photo, milliseconds."""
+    from pathlib import Path
+
+    import matplotlib
+    import numpy as np
+    from PIL import Image
+
+    from humanscene.data.detect import PoseFinder
+
+    path = Path(matplotlib.get_data_path()) / "sample_data" / "grace_hopper.jpg"
+    photo = np.asarray(Image.open(path).convert("RGB"))
+    box = torch.tensor([10.0, 24, 512, 600])
+    with PoseFinder() as finder:
+        finder.in_box(photo, box)
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            finder.in_box(photo, box)
+            times.append(time.perf_counter() - start)
+    print(
+        f"BlazePose in the box (512x600 photo): median "
+        f"{1000 * statistics.median(times):.1f} ms, min {1000 * min(times):.1f} ms"
+    )
 
 
 if __name__ == "__main__":

@@ -132,23 +132,10 @@ def test_reconstruct_command_and_its_errors(
         assert not failed.exists()
 
 
-CUT_OFF = pytest.mark.xfail(
-    strict=True,
-    reason="a portrait's box of a cut-off body is outside the synthetic training "
-    "data (whole people only): since the heading bins the shipped HumanNet turns "
-    "that body sideways and leans it about 40 degrees (README, known problems)",
-)
-
-
-@pytest.mark.parametrize(
-    "finder", [pytest.param("hand-written box", marks=CUT_OFF), "mediapipe"]
-)
-def test_reconstructs_a_real_photo_with_the_shipped_weights(tmp_path, finder):
-    """Grace Hopper's portrait (matplotlib's sample photo): the body stands
-    upright in the camera's view and its head projects onto her face or cap.
-    (Trained on whole synthetic people only, HumanNet takes a portrait's box
-    for a whole body; mediapipe's box extends past the frame to the whole
-    body, the hand-written one covers only what is visible.)"""
+def reconstruct_grace_hopper(tmp_path, finder: str):
+    """Grace Hopper's portrait (matplotlib's sample photo) reconstructed by
+    the command line with the shipped weights; her Human, their joints and
+    the Scene."""
     import json
     from pathlib import Path
 
@@ -160,9 +147,7 @@ def test_reconstructs_a_real_photo_with_the_shipped_weights(tmp_path, finder):
 
     photo = Path(matplotlib.get_data_path()) / "sample_data" / "grace_hopper.jpg"
     args = ["reconstruct", str(photo), "--out", str(tmp_path / "out")]
-    if finder == "mediapipe":
-        pytest.importorskip("mediapipe")
-    else:
+    if finder == "hand-written box":
         (tmp_path / "det.json").write_text(json.dumps({"people": [{"box": BOX}]}))
         args += ["--detections", str(tmp_path / "det.json")]
     assert main(args) == 0
@@ -170,11 +155,36 @@ def test_reconstructs_a_real_photo_with_the_shipped_weights(tmp_path, finder):
     (human,) = scene.humans
     body = load_body_model(human.body_model)
     out = body(human.pose[None], human.shape[None], human.transl[None])
-    joints_cam = scene.camera.to_camera(out.joints[0])
+    return human, out.joints[0], scene
+
+
+@pytest.mark.parametrize("finder", ["hand-written box", "mediapipe"])
+def test_reconstructs_a_real_photo_with_the_shipped_weights(tmp_path, finder):
+    """With a box of her visible, cut-off body or mediapipe's (which extends
+    past the frame to the whole body): the body stands upright in the
+    camera's view and its head projects onto her face or cap."""
+    _, joints, scene = reconstruct_grace_hopper(tmp_path, finder)
+    joints_cam = scene.camera.to_camera(joints)
     up_cam = joints_cam[15] - joints_cam[0]  # pelvis to head
     assert up_cam[1] < -0.8 * up_cam.norm()  # upright: the head above the pelvis
-    head = scene.camera.project(out.joints[0, 15:16])[0]
+    head = scene.camera.project(joints[15:16])[0]
     assert FACE[0] < head[0] < FACE[2] and FACE[1] < head[1] < FACE[3], head
+    assert scene.meta["consistency"][0]["keypoint_error"] is not None
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the shipped HumanNet puts her head on her face but the body too far "
+    "away: its shoulders project 80 px apart, hers are 340 (README, known problems)",
+)
+def test_a_portrait_body_has_her_shoulders(tmp_path):
+    """The body's shoulders project onto hers, where BlazePose puts them,
+    within a tenth of the box."""
+    human, joints, scene = reconstruct_grace_hopper(tmp_path, "hand-written box")
+    shoulders = scene.camera.project(joints[[16, 17]])
+    seen = human.keypoints2d[[11, 12], :2]  # BlazePose's left and right shoulder
+    side = float((human.box2d[2:] - human.box2d[:2]).max())
+    assert ((shoulders - seen).norm(dim=1) < 0.1 * side).all(), (shoulders, seen)
 
 
 BOX = [10, 24, 512, 600]  # her visible body, by eye

@@ -1,13 +1,17 @@
 """The Reconstructor: one image and its 2D detections -> a Scene, no optimisation.
 
-Per frame: HumanNet regresses the person in the camera frame (its relation
-feature reads the object boxes); the camera's pose is the given one, or, when
-no camera is given, estimated from that body (gravity = the body's up, the
-floor under its lowest vertex; focal length from the image size, docs/spec.md
-§7);
-ObjectNet then turns every object crop (one batch) into a world box, and each
-box gets its category's template mesh stretched to fill it (parametric parts,
-kept in ``SceneObject.params``). Preprocessing is the training code's
+Per frame: BlazePose runs in each person's box (their keypoints, world
+landmarks and mask: the shipped HumanNet's inputs); HumanNet regresses every
+person in the camera frame in one batch (each one's relation feature reads
+all the object boxes); the camera's pose is the given one, or, when no camera
+is given, estimated from the largest person's body (gravity = the body's up,
+the floor under its lowest vertex; focal length from the image size,
+docs/spec.md §7), or assumed level at 1.5 m without people; ObjectNet then
+turns every object crop (one batch) into a world box, and each box gets its
+category's template mesh stretched to fill it (parametric parts, kept in
+``SceneObject.params``). Each person's consistency with BlazePose (projected
+joints against its keypoints, the rendered body against its mask) goes into
+``meta["consistency"]``. Preprocessing is the training code's
 (``object_net_inputs``, ``human_net_inputs``).
 """
 
@@ -22,6 +26,7 @@ from torch import Tensor
 
 from humanscene.body import BodyModel
 from humanscene.data.crops import box_masks, image_tensor, occlusion_masks
+from humanscene.data.detect import PoseFinder
 from humanscene.data.detections import Detection, Detections, category_ids, clip_box
 from humanscene.errors import InputError
 from humanscene.furniture import template_furniture
@@ -38,7 +43,7 @@ from humanscene.models.human_net import (
 )
 from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
-from humanscene.render.renderer import RenderMesh, View
+from humanscene.render.renderer import Renderer, RenderMesh, View
 from humanscene.scene import Camera, Human, Scene, SceneObject
 
 DEFAULT_CAMERA_HEIGHT = 1.5  # metres, when neither camera nor person tells
@@ -114,8 +119,6 @@ class Reconstructor:
         """BlazePose, loaded on first use (None where mediapipe is missing and
         the HumanNet does not need it)."""
         if self._pose_finder is None:
-            from humanscene.data.detect import PoseFinder
-
             try:
                 self._pose_finder = PoseFinder()
             except InputError:
@@ -140,8 +143,6 @@ class Reconstructor:
             self._renderer is None
             or (self._renderer.width, self._renderer.height) != size
         ):
-            from humanscene.render.renderer import Renderer
-
             self._renderer = Renderer(*size)
         faces = self.body.faces.numpy()
         meshes = [

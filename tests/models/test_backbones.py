@@ -63,11 +63,12 @@ def test_lite0_carries_the_packaged_imagenet_weights():
     with torch.no_grad():
         features = trunk(grace_hopper_crop()).mean(dim=(2, 3))
     assert int((features @ weight.T + bias).argmax()) == 652
-    frozen = [p.requires_grad for p in trunk.frozen.parameters()]
+    frozen = [p.requires_grad for m in trunk.frozen for p in m.parameters()]
     assert frozen and not any(frozen)
     assert any(p.requires_grad for p in trunk.blocks[-1].parameters())
     trunk.train()
     assert not trunk.blocks[0].training and trunk.blocks[-1].training
+    assert not any(".frozen." in key for key in trunk.state_dict())  # once each
 
 
 def test_a_mask_plane_starts_with_no_effect():

@@ -28,6 +28,9 @@ LANDMARKS = 33
 MASK_THRESHOLD = 0.5
 BOX_CROP_SCALE = 1.2  # square crop side over the person box's longer side
 BOX_CROP_PX = 256  # BlazePose's detector and landmark model read 224-256 px
+BOX_MARGIN = (
+    0.1  # the photo is kept this share of the box around it, blacked out beyond
+)
 INSTALL = (
     "pip install --no-deps mediapipe==0.10.21 (requirements-nodeps.txt; `make "
     "install` does it), with protobuf 6.33 and absl-py, attrs, flatbuffers"
@@ -137,17 +140,32 @@ class PoseFinder:
 
     def in_box(self, image: np.ndarray, box: Tensor) -> PoseEstimate | None:
         """BlazePose on a square crop of ``BOX_CROP_SCALE`` x the longer side
-        of ``box`` (4,) (black outside the photo, resampled to 256 px), its
-        keypoints and mask taken back into the photo's pixels."""
+        of ``box`` (4,), resampled to 256 px, its keypoints and mask taken
+        back into the photo's pixels. The crop is black beyond the box grown
+        by ``BOX_MARGIN`` (and beyond the photo), so a neighbour in the crop
+        is not taken for the person (BlazePose follows the most prominent)."""
         height, width = image.shape[:2]
         x0, y0, x1, y1 = (float(v) for v in box)
+        grow_x, grow_y = BOX_MARGIN * (x1 - x0), BOX_MARGIN * (y1 - y0)
+        kept = np.zeros_like(image)
+        left_px, right_px = (
+            max(int(x0 - grow_x), 0),
+            min(int(np.ceil(x1 + grow_x)), width),
+        )
+        top_px, bottom_px = (
+            max(int(y0 - grow_y), 0),
+            min(int(np.ceil(y1 + grow_y)), height),
+        )
+        kept[top_px:bottom_px, left_px:right_px] = image[
+            top_px:bottom_px, left_px:right_px
+        ]
         side = max(x1 - x0, y1 - y0, 1.0) * BOX_CROP_SCALE
         left, top = (x0 + x1 - side) / 2, (y0 + y1 - side) / 2
         scale = BOX_CROP_PX / side
         # pixel centres: crop pixel c samples image point left + (c + 0.5) / scale
         warp = np.array([[scale, 0, -left * scale], [0, scale, -top * scale]])
         crop = cv2.warpAffine(
-            np.ascontiguousarray(image), warp, (BOX_CROP_PX, BOX_CROP_PX),
+            kept, warp, (BOX_CROP_PX, BOX_CROP_PX),
             flags=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0),
         )  # fmt: skip

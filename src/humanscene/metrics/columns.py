@@ -37,7 +37,7 @@ COLUMNS: dict[str, Column] = {
         Column("pa_mpjpe", "PA-MPJPE (mm)", 2, False),
         Column("pa_v2v", "PA-V2V (mm)", 2, False),
         Column("thigh_error", "thigh angle error (deg)", 1, False),
-        Column("pelvis_height_error", "pelvis height error (m)", 3),
+        Column("pelvis_height_error", "pelvis height error (m)", 3, False),
         Column("non_collision", "non-collision", 4, True),
         Column("contact", "contact", 4, True),
         Column("contact_tolerant", "contact 2 cm", 4, True),
@@ -55,9 +55,9 @@ BOX_COLUMNS = ("iou3d", "iou_bev", "iou_2d", "size_error", "yaw_error", "center_
 POSE_COLUMNS = ("mpjpe", "v2v", "pa_mpjpe", "pa_v2v")
 """Per person, camera frame, mm."""
 POSTURE_COLUMNS = ("thigh_error", "pelvis_height_error")
-"""Per person, against gravity (with the true camera pose): the mean error of
-the thighs' elevation above the horizontal (degrees), and the pelvis's height
-over the true one (metres; negative: below it, sunk into the seat)."""
+"""Per person, against gravity (with the true camera pose): the mean absolute
+error of the thighs' elevation above the horizontal (degrees) and of the
+pelvis's height (metres)."""
 PHYSICAL_COLUMNS = (
     "non_collision",
     "contact",

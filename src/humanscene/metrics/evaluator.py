@@ -212,7 +212,9 @@ class Evaluator:
         if true_world_from_camera is not None:  # gravity in the camera frame
             up = true_world_from_camera[:, 2, :3].to(joints)
             errors["thigh_error"] = thigh_error(joints, true_joints, up)
-            errors["pelvis_height_error"] = pelvis_height_error(joints, true_joints, up)
+            errors["pelvis_height_error"] = pelvis_height_error(
+                joints, true_joints, up
+            ).abs()
         rows = []
         for k, kind in enumerate(kinds):
             row: dict = {"kind": kind}

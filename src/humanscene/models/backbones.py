@@ -146,11 +146,10 @@ class EfficientNetTrunk(nn.Module):
         self.conv_stem = widened_conv(net.conv_stem, extra_channels)
         self.bn1, self.blocks = net.bn1, net.blocks
         self.conv_head, self.bn2 = net.conv_head, net.bn2
-        self.frozen = nn.ModuleList(
-            [self.conv_stem, self.bn1, *self.blocks[:LITE_FROZEN_BLOCKS]]
-        )
-        for parameter in self.frozen.parameters():
-            parameter.requires_grad_(False)
+        # a plain list: the modules are registered once, above
+        self.frozen = [self.conv_stem, self.bn1, *self.blocks[:LITE_FROZEN_BLOCKS]]
+        for module in self.frozen:
+            module.requires_grad_(False)
         if extra_channels:  # the new planes' weights learn
             self.conv_stem.weight.requires_grad_(True)
         mean = torch.tensor(IMAGENET_MEAN)[:, None, None]
@@ -161,7 +160,8 @@ class EfficientNetTrunk(nn.Module):
 
     def train(self, mode: bool = True) -> EfficientNetTrunk:
         super().train(mode)
-        self.frozen.eval()  # frozen statistics
+        for module in self.frozen:
+            module.eval()  # frozen statistics
         return self
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:

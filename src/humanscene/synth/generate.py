@@ -40,6 +40,8 @@ from tqdm import tqdm
 from humanscene.body import load_body_model
 from humanscene.constants import interaction_kind
 from humanscene.data.detect import LANDMARKS, PoseEstimate, PoseFinder
+from humanscene.data.images import read_rgb
+from humanscene.data.synth import SynthDataset
 from humanscene.errors import InputError
 from humanscene.files import umask, write_atomic
 from humanscene.geometry.transforms import projected_box, transform_points
@@ -357,9 +359,6 @@ def add_keypoints(root: str | Path, progress: bool = True) -> int:
     """Write ``blazepose.npz`` into every frame of a dataset that lacks it
     (datasets made with ``keypoints=False`` or before it existed); returns
     how many frames it ran on."""
-    from humanscene.data.images import read_rgb
-    from humanscene.data.synth import SynthDataset
-
     folders = [
         folder
         for folder in SynthDataset(root, "all").frames
