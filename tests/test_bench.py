@@ -20,18 +20,18 @@ def test_the_bench_frame_is_deterministic_and_in_the_image():
 def test_a_tiny_bench_times_both_configurations():
     torch.manual_seed(0)
     result = run_bench(frames=1, warmup=0, width=96, height=64)
-    assert set(result) == {"paper", "light"}
+    assert set(result) == {"paper", "shipped"}
     for row in result.values():
         assert 0 < row["median_s"] <= row["p90_s"] + 1e-9
-        assert set(row["stages"]) == {"human", "objects"}
+        assert set(row["stages"]) == {"blazepose", "human", "consistency", "objects"}
 
 
 @pytest.mark.slow
 def test_bench_json(capsys):
     assert main(["bench", "--json", "--frames", "1", "--size", "320x240"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert set(result) == {"paper", "light"}
+    assert set(result) == {"paper", "shipped"}
     for row in result.values():
         assert 0 < row["median_s"] <= row["p90_s"] + 1e-9
-        assert set(row["stages"]) == {"human", "objects"}
+        assert set(row["stages"]) == {"blazepose", "human", "consistency", "objects"}
     assert main(["bench", "--frames", "0"]) == 2

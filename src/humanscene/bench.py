@@ -1,12 +1,14 @@
 """``humanscene bench``: time per frame of the whole Reconstructor, and of its
-stages, at the paper and light configurations.
+stages, at the paper configuration and with the shipped weights.
 
 A frame is one person and 8 objects in a ``width`` x ``height`` image, with a
-known camera (the estimated-camera path adds no network work). The light
-configuration runs the shipped weights; the paper one (not shipped: its
-networks are over the size limit) runs freshly initialised networks, which
-take the same time. Stages are those the Reconstructor records in
-``Scene.meta["seconds"]``: ``human`` (crop, HumanNet, body model), ``objects``
+known camera (the estimated-camera path adds no network work). "shipped"
+runs the shipped weights (ObjectNet light, HumanNet photo); the paper
+configuration (not shipped: its networks are over the size limit) runs
+freshly initialised networks, which take the same time. Stages are those the
+Reconstructor records in ``Scene.meta["seconds"]``: ``blazepose`` (BlazePose
+in the person's box), ``human`` (crop, HumanNet, body model),
+``consistency`` (the body rendered against BlazePose's view), ``objects``
 (crops, ObjectNet, box decoding, template meshes) and ``total``.
 """
 
@@ -28,7 +30,7 @@ from humanscene.models.human_net import build_human_net
 from humanscene.models.object_net import build_object_net
 from humanscene.scene import Camera
 
-CONFIGURATIONS = ("paper", "light")
+CONFIGURATIONS = ("paper", "shipped")
 
 
 def bench_frame(width: int, height: int, objects: int = 8, seed: int = 0):
@@ -57,7 +59,7 @@ def bench_frame(width: int, height: int, objects: int = 8, seed: int = 0):
 
 def reconstructor_for(name: str, precision: str, body):
     """The Reconstructor of a configuration (see the module docstring)."""
-    if name == "light":
+    if name == "shipped":
         return Reconstructor(load_object_net(), load_human_net(), body, precision)
     object_config = apply_preset(ObjectNetConfig(mask=True), name)
     human_config = apply_preset(HumanNetConfig(), name)

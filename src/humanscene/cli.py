@@ -436,7 +436,7 @@ def build_parser() -> argparse.ArgumentParser:
     ablate.set_defaults(handler=run_ablate_command)
 
     bench = commands.add_parser(
-        "bench", help="seconds per frame at the paper and light configurations"
+        "bench", help="seconds per frame at the paper configuration and shipped weights"
     )
     bench.add_argument("--frames", type=int, default=20, help="timed frames")
     bench.add_argument("--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT")
