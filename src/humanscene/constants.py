@@ -13,6 +13,9 @@ CONTACT_SEGMENTS: tuple[str, ...] = (
     "thighs",
 )
 
+BLAZEPOSE_LANDMARKS = 33
+"""Landmarks of mediapipe's BlazePose (the person finder's keypoints)."""
+
 # The 24 SMPL joints, in SMPL's order; every body model returns its joints so.
 SMPL_JOINT_NAMES: tuple[str, ...] = (
     "pelvis",

@@ -26,7 +26,7 @@ from torch import Tensor
 
 from humanscene.body import BodyModel
 from humanscene.data.crops import box_masks, image_tensor, occlusion_masks
-from humanscene.data.detect import PoseFinder
+from humanscene.data.detect import PoseFinder, estimate_tensors
 from humanscene.data.detections import Detection, Detections, category_ids, clip_box
 from humanscene.errors import InputError
 from humanscene.furniture import template_furniture
@@ -213,11 +213,8 @@ class Reconstructor:
                     "information"
                 )
             if world_from_camera is None:
-                first = int(
-                    torch.stack(
-                        [box_size(p.box2d[None])[0].prod() for p in people]
-                    ).argmax()
-                )
+                boxes = torch.stack([p.box2d for p in people])
+                first = int(box_size(boxes).prod(dim=1).argmax())
                 up = CAMERA_FROM_BODY @ pred.pose[first, 0] @ torch.tensor([0.0, 0, 1])
                 world_from_camera = camera_pose_from_body(people_cam[0][first], up)
                 meta["camera_pose"] = (
@@ -259,10 +256,7 @@ class Reconstructor:
         scene_objects = []
         if objects:
             t0 = time.perf_counter()
-            person_masks = [
-                (found.mask if found is not None and found.mask is not None else None)
-                for found in seen
-            ]
+            person_masks = [None if found is None else found.mask for found in seen]
             scene_objects = self._objects(
                 images, objects, boxes2d, people, person_masks, K, world_from_camera
             )
@@ -277,14 +271,6 @@ class Reconstructor:
         count = len(people)
         person_boxes = torch.stack([p.box2d for p in people])
         objects = len(boxes2d)
-        keypoints = torch.zeros(count, 33, 3)
-        world = torch.zeros(count, 33, 3)
-        masks = torch.zeros(count, *images.shape[-2:], dtype=torch.bool)
-        for p, found in enumerate(seen):
-            if found is not None:
-                keypoints[p], world[p] = found.keypoints, found.world
-                if found.mask is not None:
-                    masks[p] = found.mask
         pose = (
             None if world_from_camera is None else world_from_camera.expand(count, 4, 4)
         )
@@ -294,7 +280,7 @@ class Reconstructor:
                 self.human_net, images, person_boxes, K.expand(count, 3, 3),
                 boxes2d.repeat(count, 1),
                 torch.arange(count).repeat_interleave(objects),
-                pose, keypoints, world, masks,
+                pose, **estimate_tensors(seen, *images.shape[-2:]),
                 person_images=torch.zeros(count, dtype=torch.long),
                 object_images=zeros,
             )  # fmt: skip

@@ -33,7 +33,7 @@ def test_the_true_body_agrees_with_blazepose_on_a_render(synth_root, anny_body):
     for index in range(len(data)):
         folder, scene = data.frames[index], data.scene(index)
         seen = read_blazepose(folder / "blazepose.npz")
-        if not seen.found:
+        if seen is None:
             continue
         human = scene.humans[0]
         out = anny_body(human.pose[None], human.shape[None], human.transl[None])

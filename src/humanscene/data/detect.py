@@ -21,16 +21,15 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from humanscene.constants import BLAZEPOSE_LANDMARKS as LANDMARKS
 from humanscene.data.detections import Detection
 from humanscene.errors import InputError
 
-LANDMARKS = 33
 MASK_THRESHOLD = 0.5
 BOX_CROP_SCALE = 1.2  # square crop side over the person box's longer side
 BOX_CROP_PX = 256  # BlazePose's detector and landmark model read 224-256 px
-BOX_MARGIN = (
-    0.1  # the photo is kept this share of the box around it, blacked out beyond
-)
+# the photo is kept this share of the box around it, blacked out beyond
+BOX_MARGIN = 0.1
 INSTALL = (
     "pip install --no-deps mediapipe==0.10.21 (requirements-nodeps.txt; `make "
     "install` does it), with protobuf 6.33 and absl-py, attrs, flatbuffers"
@@ -185,6 +184,24 @@ class PoseFinder:
         return PoseEstimate(keypoints.float(), found.world.float(), mask)
 
 
+def estimate_tensors(
+    estimates: list[PoseEstimate | None], height: int, width: int
+) -> dict:
+    """Estimates of P people as the tensors HumanNet takes: ``keypoints`` and
+    ``world`` (P, 33, 3), ``masks`` (P, H, W) bool; zeros for a person
+    BlazePose found nothing in (and for a missing mask)."""
+    count = len(estimates)
+    keypoints = torch.zeros(count, LANDMARKS, 3)
+    world = torch.zeros(count, LANDMARKS, 3)
+    masks = torch.zeros(count, height, width, dtype=torch.bool)
+    for p, found in enumerate(estimates):
+        if found is not None:
+            keypoints[p], world[p] = found.keypoints, found.world
+            if found.mask is not None:
+                masks[p] = found.mask
+    return {"keypoints": keypoints, "world": world, "masks": masks}
+
+
 def detection_from_pose(
     found: PoseEstimate, width: int, height: int
 ) -> Detection | None:
@@ -193,7 +210,7 @@ def detection_from_pose(
     box = found.box(width, height)
     if box is None:
         return None
-    return Detection("person", box, found.mask, found.keypoints, world=found.world)
+    return Detection("person", box, found.mask, found.keypoints)
 
 
 def detect_person(

@@ -35,14 +35,13 @@ from humanscene.scene import Scene, mask_from_rle
 @dataclass
 class Detection:
     """One detected element: category (``"person"`` for people), box, mask and,
-    for people seen by BlazePose (:mod:`humanscene.data.detect`), its 33
-    keypoints and metric world landmarks."""
+    for people found by BlazePose (:mod:`humanscene.data.detect`), its 33
+    keypoints."""
 
     category: str
     box2d: Tensor  # (4,)
     mask: Tensor | None = None  # (H, W) bool
     keypoints: Tensor | None = None  # (33, 3) pixels and visibility
-    world: Tensor | None = None  # (33, 3) metres, origin between the hips
 
 
 @dataclass

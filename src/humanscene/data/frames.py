@@ -18,6 +18,7 @@ from torch import Tensor
 from humanscene.body.segments import person_segment_boxes
 from humanscene.constants import interaction_kind
 from humanscene.data.crops import image_tensor, occlusion_masks
+from humanscene.data.detect import estimate_tensors
 from humanscene.data.detections import category_ids
 from humanscene.data.images import read_rgb
 from humanscene.data.synth import SynthDataset, read_blazepose, read_masks
@@ -165,14 +166,9 @@ class HumanFrames(ObjectFrames):
             kind=interaction_kind(person.interaction),
         )
         path = self.data.frames[self.indices[i]] / "blazepose.npz"
-        height, width = item["image"].shape[-2:]
-        keypoints, world = torch.zeros(33, 3), torch.zeros(33, 3)
-        mask = torch.zeros(height, width, dtype=torch.bool)
-        if path.exists():
-            seen = read_blazepose(path)
-            if seen.found:
-                keypoints, world, mask = seen.keypoints, seen.world, seen.mask
-        item.update(keypoints=keypoints, world=world, mask=mask)
+        seen = read_blazepose(path) if path.exists() else None
+        tensors = estimate_tensors([seen], *item["image"].shape[-2:])
+        item.update({name: value[0] for name, value in tensors.items()})
         return item
 
 
@@ -208,7 +204,7 @@ def collate_people(frames: list[dict]) -> HumanBatch:
         kinds=[f["kind"] for f in frames],
         keypoints=torch.stack([f["keypoints"] for f in frames]),
         world=torch.stack([f["world"] for f in frames]),
-        masks=torch.stack([f["mask"] for f in frames]),
+        masks=torch.stack([f["masks"] for f in frames]),
     )
 
 

@@ -11,6 +11,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from humanscene.constants import BLAZEPOSE_LANDMARKS
+from humanscene.data.detect import PoseEstimate, estimate_tensors
 from humanscene.data.images import read_depth_mm, read_rgb
 from humanscene.errors import InputError
 from humanscene.scene import Scene
@@ -59,19 +61,22 @@ def read_masks(path: Path, count: int) -> tuple[Tensor, Tensor]:
     return torch.from_numpy(visible.astype(bool)), torch.from_numpy(amodal.astype(bool))
 
 
-@dataclass
-class SeenPose:
-    """``blazepose.npz``: what BlazePose saw of a frame's person (zeros and
-    ``found`` False where it found nobody)."""
+def blazepose_arrays(estimate: PoseEstimate | None, shape: tuple[int, int]) -> dict:
+    """``blazepose.npz``'s arrays: ``found``, ``keypoints`` and ``world``
+    (33, 3), ``mask`` (H, W) bool, of an estimate (zeros and ``found`` False
+    for None)."""
+    tensors = estimate_tensors([estimate], *shape)
+    return {
+        "found": np.array(estimate is not None),
+        "keypoints": tensors["keypoints"][0].numpy(),
+        "world": tensors["world"][0].numpy(),
+        "mask": tensors["masks"][0].numpy(),
+    }
 
-    found: bool
-    keypoints: Tensor  # (33, 3) pixels and visibility
-    world: Tensor  # (33, 3) metres
-    mask: Tensor  # (H, W) bool
 
-
-def read_blazepose(path: Path) -> SeenPose:
-    """Read a frame's ``blazepose.npz`` (written by ``humanscene synth``)."""
+def read_blazepose(path: Path) -> PoseEstimate | None:
+    """A frame's ``blazepose.npz`` (written by ``humanscene synth``): what
+    BlazePose saw of its person, None where it found nobody."""
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = [data[k] for k in ("found", "keypoints", "world", "mask")]
@@ -83,10 +88,12 @@ def read_blazepose(path: Path) -> SeenPose:
     except (KeyError, ValueError, OSError, zipfile.BadZipFile) as error:
         raise InputError(f"{path}: not a blazepose.npz file ({error})") from None
     found, keypoints, world, mask = arrays
-    if keypoints.shape != (33, 3) or world.shape != (33, 3) or mask.ndim != 2:
+    shape = (BLAZEPOSE_LANDMARKS, 3)
+    if keypoints.shape != shape or world.shape != shape or mask.ndim != 2:
         raise InputError(f"{path}: expected (33, 3) keypoints and world, (H, W) mask")
-    return SeenPose(
-        bool(found),
+    if not found:
+        return None
+    return PoseEstimate(
         torch.from_numpy(keypoints.astype(np.float32)),
         torch.from_numpy(world.astype(np.float32)),
         torch.from_numpy(mask.astype(bool)),

@@ -67,6 +67,7 @@ from torch import Tensor, nn
 
 from humanscene.body import BodyModel, load_body_model
 from humanscene.config import HumanNetConfig
+from humanscene.constants import BLAZEPOSE_LANDMARKS
 from humanscene.data.crops import crop_images, crop_masks
 from humanscene.geometry.boxes2d import (
     box_centre,
@@ -82,8 +83,7 @@ from humanscene.models.relation import RelationNet
 FEATURE_DIM = 2048
 BOX_INFO_DIM = 3
 FLOOR_INFO_DIM = 8
-LANDMARKS = 33
-POSE_INPUT_DIM = 2 * LANDMARKS * 3 + 1
+POSE_INPUT_DIM = 2 * BLAZEPOSE_LANDMARKS * 3 + 1
 KEYPOINT_RANGE = 3.0  # crop coordinates are clamped to [-3, 3]
 CROP_SAMPLING = 2  # roi_align samples a side per crop pixel (data/crops.py)
 CAMERA_INIT = (0.9, 0.0, 0.0)

@@ -39,9 +39,9 @@ from tqdm import tqdm
 
 from humanscene.body import load_body_model
 from humanscene.constants import interaction_kind
-from humanscene.data.detect import LANDMARKS, PoseEstimate, PoseFinder
+from humanscene.data.detect import PoseFinder
 from humanscene.data.images import read_rgb
-from humanscene.data.synth import SynthDataset
+from humanscene.data.synth import SynthDataset, blazepose_arrays
 from humanscene.errors import InputError
 from humanscene.files import umask, write_atomic
 from humanscene.geometry.transforms import projected_box, transform_points
@@ -104,7 +104,7 @@ class Frame:
     visible: np.ndarray  # (K, H, W) bool
     amodal: np.ndarray  # (K, H, W) bool
     names: list[str]
-    pose: PoseEstimate | None = None  # BlazePose on ``color``, when run
+    blazepose: dict | None = None  # blazepose.npz's arrays, when BlazePose ran
 
 
 def room_name(index: int) -> str:
@@ -316,10 +316,8 @@ def write_frame(folder: Path, frame: Frame) -> None:
             names=np.array(frame.names),
         )
         frame.scene.save(staging / "scene.json")
-        if frame.pose is not None or frame.scene.meta.get("blazepose") == "not found":
-            save_npz(
-                staging / "blazepose.npz", **pose_arrays(frame.pose, frame.depth.shape)
-            )
+        if frame.blazepose is not None:
+            save_npz(staging / "blazepose.npz", **frame.blazepose)
         staging.chmod(0o777 & ~umask())
         if folder.exists():
             shutil.rmtree(folder)
@@ -329,29 +327,12 @@ def write_frame(folder: Path, frame: Frame) -> None:
         raise
 
 
-def pose_arrays(pose: PoseEstimate | None, shape: tuple[int, int]) -> dict:
-    """``blazepose.npz``'s arrays of an estimate (zeros, ``found`` False, for None)."""
-    if pose is None:
-        return {
-            "found": np.array(False),
-            "keypoints": np.zeros((LANDMARKS, 3), np.float32),
-            "world": np.zeros((LANDMARKS, 3), np.float32),
-            "mask": np.zeros(shape, bool),
-        }
-    mask = np.zeros(shape, bool) if pose.mask is None else pose.mask.numpy()
-    return {
-        "found": np.array(True),
-        "keypoints": pose.keypoints.numpy().astype(np.float32),
-        "world": pose.world.numpy().astype(np.float32),
-        "mask": mask,
-    }
-
-
 def see_people(frames: list[Frame], finder: PoseFinder) -> None:
     """BlazePose on each frame's person, inside their true box (as on photos)."""
     for frame in frames:
-        frame.pose = finder.in_box(frame.color, frame.scene.humans[0].box2d)
-        if frame.pose is None:
+        found = finder.in_box(frame.color, frame.scene.humans[0].box2d)
+        frame.blazepose = blazepose_arrays(found, frame.color.shape[:2])
+        if found is None:
             frame.scene.meta["blazepose"] = "not found"
 
 
@@ -368,9 +349,10 @@ def add_keypoints(root: str | Path, progress: bool = True) -> int:
         for folder in tqdm(folders, desc="frames", unit="frame", disable=not progress):
             scene = Scene.load(folder / "scene.json")
             image = read_rgb(folder / "rgb.png")
-            pose = finder.in_box(image, scene.humans[0].box2d)
-            arrays = pose_arrays(pose, image.shape[:2])
-            save_npz(folder / "blazepose.npz", **arrays)
+            found = finder.in_box(image, scene.humans[0].box2d)
+            save_npz(
+                folder / "blazepose.npz", **blazepose_arrays(found, image.shape[:2])
+            )
     return len(folders)
 
 

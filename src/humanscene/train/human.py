@@ -120,7 +120,10 @@ class HumanModule(AdversarialModule):
         c, keypoints = self.config, seen["keypoints"]
         people = len(keypoints)
         keep = self.kept(people, c.pose_dropout)[:, None]
-        keep = keep & self.kept(people * 33, c.keypoint_dropout).view(people, 33)
+        landmarks = keypoints.shape[1]
+        keep = keep & self.kept(people * landmarks, c.keypoint_dropout).view(
+            people, landmarks
+        )
         keep = keep.to(keypoints.device)
         masks = (
             seen["masks"]
