@@ -5,7 +5,7 @@ import trimesh
 
 from humanscene import Camera
 from humanscene.geometry import project
-from humanscene.render import Renderer, RenderMesh, View
+from humanscene.render import Light, Renderer, RenderMesh, View
 
 K = torch.tensor([[200.0, 0, 96], [0, 200, 64], [0, 0, 1]])
 CAMERA = Camera(K, 192, 128)
@@ -53,15 +53,41 @@ def test_occlusion_ids_and_amodal_masks(renderer):
     )  # the front box hides part of it
 
 
-def test_patterns_give_texture(renderer):
-    plain = renderer.render(
-        [box_mesh([0, 0, 1.5], [1.0, 1.0, 0.1], 0)], View.from_camera(CAMERA)
-    )
-    wood = renderer.render(
-        [box_mesh([0, 0, 1.5], [1.0, 1.0, 0.1], 0, "wood")], View.from_camera(CAMERA)
-    )
+@pytest.mark.parametrize("pattern", ["wood", "stripes", "checks"])
+def test_patterns_give_texture(renderer, pattern):
+    # a panel slanted 50 degrees, so the stripes' world z varies across it
+    tilt = trimesh.transformations.rotation_matrix(np.radians(50), [1, 0, 0])
+
+    def panel(pattern="plain"):
+        mesh = box_mesh([0, 0, 0], [1.0, 1.0, 0.002], 0, pattern)
+        mesh.vertices = mesh.vertices @ tilt[:3, :3].T + [0, 0, 1.5]
+        return [mesh]
+
+    plain = renderer.render(panel(), View.from_camera(CAMERA))
+    textured = renderer.render(panel(pattern), View.from_camera(CAMERA))
     inside = plain.instance == 0
-    assert wood.color[inside].std(0).mean() > 3 * plain.color[inside].std(0).mean() + 1
+
+    def detail(image):  # mean step between neighbouring pixels on the panel
+        image = image.astype(float)
+        both = inside[1:, 1:] & inside[:-1, 1:] & inside[1:, :-1]
+        down = np.abs(image[1:, 1:] - image[:-1, 1:])[both]
+        across = np.abs(image[1:, 1:] - image[1:, :-1])[both]
+        return down.mean() + across.mean()
+
+    assert detail(textured.color) > 3 * detail(plain.color) + 0.5
+
+
+def test_light_colour_tints_and_brightens(renderer):
+    grey = [box_mesh([0, 0, 1.5], [1.0, 1.0, 0.1], 0, color=(0.5, 0.5, 0.5))]
+    view = View.from_camera(CAMERA)
+    white = renderer.render(grey, view, Light(ambient=0.5))
+    warm = renderer.render(grey, view, Light(ambient=0.5, color=np.array([1.3, 1.1, 0.9])))
+    inside = white.instance == 0
+    w = white.color[inside].astype(float).mean(0)
+    t = warm.color[inside].astype(float).mean(0)
+    assert abs(w[0] - w[2]) < 2
+    assert t[0] == pytest.approx(1.3 * w[0], rel=0.03)
+    assert t[2] == pytest.approx(0.9 * w[2], rel=0.03)
 
 
 def test_orthographic_top_view(renderer):

@@ -172,3 +172,16 @@ def test_cli_preview_and_bad_arguments(synth_root, tmp_path, capsys):
     assert main(["synth", "--preview", str(tmp_path / "empty")]) == 2
     err = capsys.readouterr().err
     assert "need 0 <= I < N" in err and "no frames found" in err
+
+
+def test_outfits_carry_patterns_the_renderer_draws():
+    from humanscene.render.renderer import PATTERNS
+    from humanscene.synth.meshes import person_outfit
+
+    rng = np.random.default_rng(0)
+    outfits = [person_outfit(rng) for _ in range(100)]
+    shirts = {o.patterns["torso"][0] for o in outfits}
+    assert shirts == {"fabric", "stripes", "checks"}
+    for outfit in outfits:
+        assert all(name in PATTERNS for name, _ in outfit.patterns.values())
+        assert set(outfit.colors) == {"skin", "hair", "torso", "legs", "feet"}

@@ -100,3 +100,27 @@ def test_handheld_cameras_are_like_photos():
         assert centre[2] > 0.5  # the person is in front
         assert abs(float(centre[0] / centre[2])) < 0.2  # near the middle across
     assert made >= 8
+
+
+def test_some_handheld_photos_are_portraits():
+    """One photo in five frames the head and shoulders or half the body: the
+    head in view, the feet far below the image."""
+    from humanscene.synth.room import handheld_camera
+
+    fills, tops = [], []
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        room = make_room(rng)
+        body = rng.uniform([-0.2, -0.2, 0.0], [0.2, 0.2, 1.7], (500, 3))
+        camera = handheld_camera(room, body, np.array([0.0, -1.0]), rng, 384, 216)
+        if camera is None:
+            continue
+        ends = camera.to_camera(torch.tensor([[0.0, 0.0, 1.7], [0.0, 0.0, 0.0]]))
+        v = (ends[:, 1] / ends[:, 2] * camera.K[1, 1] + camera.K[1, 2]).numpy()
+        fills.append((v[1] - v[0]) / 216)
+        if fills[-1] > 1.0:  # the top of the head near the top edge, mostly in
+            assert -0.2 * 216 < v[0] < 0.5 * 216
+            tops.append(v[0])
+    assert np.median(tops) > 0
+    fills = np.array(fills)
+    assert fills.min() < 1.0 and 0.05 < (fills > 1.6).mean() < 0.5

@@ -19,7 +19,8 @@ import moderngl
 import numpy as np
 
 # Surface patterns the fragment shader draws (RenderMesh.pattern).
-PATTERNS = {"plain": 0, "wood": 1, "fabric": 2, "tiles": 3, "plaster": 4}
+PATTERNS = {"plain": 0, "wood": 1, "fabric": 2, "tiles": 3, "plaster": 4,
+            "stripes": 5, "checks": 6}  # fmt: skip
 
 _VERTEX_SHADER = """
 #version 330
@@ -45,6 +46,7 @@ uniform int instance;
 uniform int pattern;
 uniform float pattern_scale;
 uniform vec3 light_view;
+uniform vec3 light_color;
 uniform float ambient;
 uniform bool orthographic;
 in vec3 v_view;
@@ -90,6 +92,15 @@ float surface(vec3 p) {
     if (pattern == 4) {  // plaster: soft blotches
         return 0.9 + 0.1 * noise(q * 1.5);
     }
+    if (pattern == 5) {  // stripes: bands around the body (along z) on a weave
+        float band = step(0.5, fract(q.z + 0.05 * noise(q * 3.0)));
+        return (0.6 + 0.4 * band) * (0.9 + 0.1 * noise(q * 8.0));
+    }
+    if (pattern == 6) {  // checks: two crossing sets of bands
+        float a = step(0.5, fract(q.z));
+        float b = step(0.5, fract(q.x + q.y));
+        return (0.55 + 0.2 * a + 0.25 * b) * (0.9 + 0.1 * noise(q * 8.0));
+    }
     return 1.0;
 }
 
@@ -100,7 +111,7 @@ void main() {
     float diffuse = max(dot(n, -light_view), 0.0);
     float head = max(dot(n, to_viewer), 0.0);
     float shade = ambient + (1.0 - ambient) * (0.75 * diffuse + 0.25 * head);
-    out_color = vec4(v_color * surface(v_world) * shade, 1.0);
+    out_color = vec4(min(v_color * surface(v_world) * shade * light_color, 1.0), 1.0);
     out_instance = instance + 1;
     out_depth = v_view.z;
 }
@@ -226,10 +237,12 @@ class View:
 
 @dataclass
 class Light:
-    """A directional light (world direction it shines along) and ambient share."""
+    """A directional light (world direction it shines along), ambient share and
+    colour (RGB gain; above 1 brightens)."""
 
     direction: np.ndarray = field(default_factory=lambda: np.array([0.3, 0.5, -1.0]))
     ambient: float = 0.35
+    color: np.ndarray = field(default_factory=lambda: np.ones(3))
 
 
 @dataclass
@@ -345,6 +358,9 @@ class Renderer:
         )
         self.program["light_view"].value = tuple(direction / np.linalg.norm(direction))
         self.program["ambient"].value = float(light.ambient)
+        self.program["light_color"].value = tuple(
+            float(c) for c in np.asarray(light.color, float)
+        )
         self.program["orthographic"].value = bool(view.orthographic)
 
     def _draw(self, mesh: RenderMesh, vao) -> None:

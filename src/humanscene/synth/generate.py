@@ -48,9 +48,10 @@ from humanscene.geometry.transforms import projected_box, transform_points
 from humanscene.render.renderer import Light, Renderer, View
 from humanscene.scene import Camera, Human, Scene, SceneObject
 from humanscene.synth.meshes import (
+    Outfit,
     face_groups,
-    person_colors,
     person_meshes,
+    person_outfit,
     room_meshes,
 )
 from humanscene.synth.people import (
@@ -145,19 +146,19 @@ class RoomRenderer:
     def __init__(self, room: Room, body, renderer) -> None:
         self.room, self.body, self.renderer = room, body, renderer
         self.meshes = room_meshes(room)
-        self.light = Light(room.light)
+        self.light = Light(room.light, room.ambient, np.asarray(room.light_color))
         self.faces = body.faces.numpy()
         self.face_groups = face_groups(self.faces, vertex_groups(body))
 
     def frame(
-        self, person: Person, colors, meta: dict, camera: Camera | None = None
+        self, person: Person, outfit: Outfit, meta: dict, camera: Camera | None = None
     ) -> Frame:
         """The person rendered in the room by ``camera`` (the room's by default)."""
         room = self.room
         camera = room.camera if camera is None else camera
         person_id = len(room.furniture)
         meshes = self.meshes + person_meshes(
-            person.vertices, self.face_groups, colors, person_id
+            person.vertices, self.face_groups, outfit, person_id
         )
 
         def entering(instance: np.ndarray) -> list[int]:
@@ -279,8 +280,8 @@ def _room_frames(
                 room, person.vertices, facing, rng, config.width, config.height
             )
         meta["camera"] = "static" if camera is None else "handheld"
-        colors = person_colors(rng)
-        frames.append(room_renderer.frame(person, colors, meta, camera))
+        outfit = person_outfit(rng)
+        frames.append(room_renderer.frame(person, outfit, meta, camera))
     return frames
 
 

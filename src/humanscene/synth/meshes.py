@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from humanscene.furniture import Furniture
@@ -105,15 +107,43 @@ def room_meshes(room: Room) -> list[RenderMesh]:
     return meshes
 
 
-def person_colors(rng: np.random.Generator) -> dict[str, list[float]]:
-    """Random skin, hair, shirt, trousers and shoe colours."""
+@dataclass
+class Outfit:
+    """How a person looks: a colour per region and a pattern per garment.
+
+    Attributes:
+        colors: region (``skin``, ``hair``, ``torso``, ``legs``, ``feet``) -> RGB.
+        patterns: region -> (renderer pattern, repeats per metre); regions not
+            named are plain.
+    """
+
+    colors: dict[str, list[float]]
+    patterns: dict[str, tuple[str, float]]
+
+
+# shirts: a plain weave, stripes or checks; trousers mostly plain
+_GARMENT_PATTERNS = {
+    "torso": (("fabric", 0.55), ("stripes", 0.25), ("checks", 0.2)),
+    "legs": (("fabric", 0.85), ("stripes", 0.05), ("checks", 0.1)),
+}
+
+
+def person_outfit(rng: np.random.Generator) -> Outfit:
+    """Random skin, hair, shirt, trousers and shoes, with the clothes' patterns."""
 
     def pick(palette) -> list[float]:
         base = np.asarray(palette[rng.integers(len(palette))])
         return np.clip(base * rng.uniform(0.9, 1.1), 0, 1).tolist()
 
-    return {"skin": pick(SKIN_TONES), "torso": pick(CLOTHES), "legs": pick(CLOTHES),
-            "feet": pick(CLOTHES[4:6]), "hair": pick(HAIR)}  # fmt: skip
+    colors = {"skin": pick(SKIN_TONES), "torso": pick(CLOTHES), "legs": pick(CLOTHES),
+              "feet": pick(CLOTHES[4:6]), "hair": pick(HAIR)}  # fmt: skip
+    patterns = {"feet": ("fabric", 6.0), "hair": ("fabric", 12.0)}
+    for region, choices in _GARMENT_PATTERNS.items():
+        names, odds = zip(*choices, strict=True)
+        name = str(names[rng.choice(len(names), p=odds)])
+        scale = 6.0 if name == "fabric" else float(rng.uniform(5.0, 14.0))
+        patterns[region] = (name, scale)
+    return Outfit(colors, patterns)
 
 
 def face_groups(
@@ -135,19 +165,19 @@ def face_groups(
 def person_meshes(
     vertices: np.ndarray,
     faces_by_region: dict[str, np.ndarray],
-    colors: dict[str, list[float]],
+    outfit: Outfit,
     instance: int,
 ) -> list[RenderMesh]:
-    """A clothed person: skin plain, clothes with a fabric grain.
+    """A clothed person: skin plain, clothes patterned as ``outfit`` says.
 
     Args:
         vertices: (V, 3) world vertices.
         faces_by_region: :func:`face_groups`.
-        colors: :func:`person_colors`.
+        outfit: :func:`person_outfit`.
     """
     return [
-        RenderMesh(vertices, faces, np.asarray(colors[name]), instance,
-                   "plain" if name == "skin" else "fabric", 6.0)
+        RenderMesh(vertices, faces, np.asarray(outfit.colors[name]), instance,
+                   *outfit.patterns.get(name, ("plain", 1.0)))
         for name, faces in faces_by_region.items()
         if len(faces)
     ]  # fmt: skip

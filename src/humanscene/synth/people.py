@@ -308,9 +308,10 @@ class Placer:
         )
         rest = self._rest_joints(shape)
         knees = [-0.35, -0.15, 0.0, 0.2, 0.45, 0.8]
+        style = poses.sit_style(self.rng)
         locals_ = [
             poses.perturb(
-                poses.solve_pose(poses.sit(self.rng, k), rest), self.rng, 0.03
+                poses.solve_pose(poses.sit(self.rng, k, style), rest), self.rng, 0.03
             )
             for k in knees
         ]

@@ -142,21 +142,78 @@ def walk(rng: np.random.Generator) -> Template:
     return Template(aims, {"spine1": [0.05, 0.0, 0.0]})
 
 
-def sit(rng: np.random.Generator, knee: float = 0.0) -> Template:
-    """Sitting; ``knee`` > 0 swings the shins forward (feet out), < 0 back."""
+@dataclass(frozen=True)
+class SitStyle:
+    """How a person sits, kept over the knee angles tried for one seat.
+
+    Attributes:
+        lean: spine turn, radians; > 0 forward (on the edge), < 0 back.
+        cross: ``"left"`` or ``"right"``: that leg crosses over the other;
+            ``""``: side by side.
+        hands: ``"lap"``, ``"knees"``, ``"thighs"`` (arms down, hands on the
+            thighs or armrests) or ``"crossed"`` (arms folded).
+    """
+
+    lean: float = 0.0
+    cross: str = ""
+    hands: str = "lap"
+
+
+def sit_style(rng: np.random.Generator) -> SitStyle:
+    """Upright, leaning back or on the edge; legs crossed one time in three;
+    hands in the lap, on the knees, on the thighs or folded."""
+    posture = rng.choice(3, p=[0.5, 0.25, 0.25])
+    lean = [rng.uniform(-0.15, 0.05), rng.uniform(-0.45, -0.2), rng.uniform(0.1, 0.35)]
+    cross = str(rng.choice(["", "left", "right"], p=[0.66, 0.17, 0.17]))
+    hands = ["lap", "knees", "thighs", "crossed"]
+    hands = str(rng.choice(hands, p=[0.4, 0.2, 0.25, 0.15]))
+    return SitStyle(float(lean[posture]), cross, hands)
+
+
+def _sitting_arms(rng: np.random.Generator, hands: str) -> dict[str, np.ndarray]:
     aims = {}
     for side, sign in (("left", 1), ("right", -1)):
+        if hands == "knees":
+            upper = direction(rng.uniform(0.5, 0.8), sign * 0.1)
+            fore = direction(1.0, sign * rng.uniform(-0.05, 0.1), -0.7)
+        elif hands == "thighs":
+            upper = direction(rng.uniform(-0.05, 0.15), sign * rng.uniform(0.1, 0.25))
+            down = rng.uniform(-0.5, -0.2)
+            fore = direction(1.0, sign * rng.uniform(0.0, 0.15), down)
+        elif hands == "crossed":
+            upper = direction(rng.uniform(0.2, 0.4), sign * 0.12)
+            fore = direction(0.35, -sign * 1.0, 0.2)
+        else:  # lap
+            upper = direction(rng.uniform(0.2, 0.5), sign * 0.12)
+            fore = direction(1.0, sign * rng.uniform(-0.1, 0.1), -0.9)
+        aims[f"{side}_shoulder"], aims[f"{side}_elbow"] = upper, fore
+    return aims
+
+
+def sit(
+    rng: np.random.Generator, knee: float = 0.0, style: SitStyle | None = None
+) -> Template:
+    """Sitting; ``knee`` > 0 swings the shins forward (feet out), < 0 back;
+    ``style`` (:func:`sit_style`) sets the lean, legs and hands (upright, side
+    by side, hands in the lap by default)."""
+    style = style or SitStyle(rng.uniform(-0.15, 0.05))
+    aims = _sitting_arms(rng, style.hands)
+    for side, sign in (("left", 1), ("right", -1)):
         spread = rng.uniform(0.05, 0.2)
+        if side == style.cross:  # thigh over the other one, shin hanging across
+            aims[f"{side}_hip"] = direction(1.0, -sign * 0.2, rng.uniform(0.2, 0.35))
+            aims[f"{side}_knee"] = direction(knee * 0.5 + 0.15, -sign * 0.25)
+            continue
         aims[f"{side}_hip"] = direction(1.0, sign * spread, rng.uniform(-0.05, 0.1))
         aims[f"{side}_knee"] = direction(
             knee + rng.uniform(-0.05, 0.05), sign * spread * 0.3
         )
-        aims[f"{side}_shoulder"] = direction(rng.uniform(0.2, 0.5), sign * 0.12)
-        aims[f"{side}_elbow"] = direction(1.0, sign * rng.uniform(-0.1, 0.1), -0.9)
-    lean = rng.uniform(-0.15, 0.05)
-    return Template(
-        aims, {"spine1": [lean, 0.0, 0.0], "head": [rng.uniform(0, 0.2), 0, 0]}
-    )
+    turns = {
+        "spine1": [0.6 * style.lean, 0.0, 0.0],
+        "spine2": [0.4 * style.lean, 0.0, 0.0],
+        "head": [rng.uniform(0, 0.2) - 0.3 * style.lean, 0, rng.uniform(-0.3, 0.3)],
+    }
+    return Template(aims, turns)
 
 
 def lie(

@@ -15,8 +15,9 @@ degrees at 1.2 m, 31 at 2.0 m.
 A handheld camera (:func:`handheld_camera`) is drawn per frame for a placed
 person instead: 1.0-1.8 m high, level or pitched a little, a phone's field of
 view (55-75 degrees across), in front of or beside the person at the distance
-where their body fills from a fifth of the image height to past its edges (a
-portrait: the head kept in view, the legs cut off).
+where their body fills from a fifth of the image height to three times it
+(half bodies and, one time in five, portraits down to head and shoulders: the
+head kept in view, the rest cut off).
 """
 
 from __future__ import annotations
@@ -92,6 +93,8 @@ class Room:
         camera: the room's static camera.
         floor_color, wall_color: RGB in [0, 1].
         light: (3,) direction the main light shines along.
+        ambient: the light's ambient share.
+        light_color: (3,) RGB gain of the light: its warmth and brightness.
     """
 
     width: float
@@ -103,6 +106,8 @@ class Room:
     wall_color: list[float] = field(default_factory=lambda: [0.85, 0.85, 0.8])
     floor_pattern: str = "tiles"
     light: np.ndarray = field(default_factory=lambda: np.array([0.3, 0.5, -1.0]))
+    ambient: float = 0.35
+    light_color: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0])
 
     def wall_boxes(self) -> Box3D:
         """The four walls as solid boxes just outside the floor, float64."""
@@ -192,6 +197,13 @@ def _at_table(room: Room, piece, rng: np.random.Generator) -> Placed | None:
     return Placed(piece, float(xy[0]), float(xy[1]), float(yaw))
 
 
+def light_color(rng: np.random.Generator) -> list[float]:
+    """A lamp's or window's colour: warm to cool, dim to bright."""
+    warmth = rng.uniform(-1.0, 1.0)
+    gain = np.array([1.0 + 0.12 * warmth, 1.0, 1.0 - 0.12 * warmth])
+    return (gain * rng.uniform(0.8, 1.25)).tolist()
+
+
 def make_room(rng: np.random.Generator, max_objects: int = 8) -> Room:
     """A random room with 3-8 placed pieces (fewer only if they do not fit)."""
     kind = list(ROOM_KINDS)[rng.integers(len(ROOM_KINDS))]
@@ -210,6 +222,8 @@ def make_room(rng: np.random.Generator, max_objects: int = 8) -> Room:
         ).tolist(),
         floor_pattern=str(rng.choice(["tiles", "wood"])),
         light=np.array([rng.uniform(-0.6, 0.6), rng.uniform(-0.6, 0.6), -1.0]),
+        ambient=float(rng.uniform(0.2, 0.55)),
+        light_color=light_color(rng),
     )
     wanted = []
     for category, wall, (low, high) in ROOM_KINDS[kind]:
@@ -331,6 +345,8 @@ def place_camera(
 HANDHELD_HEIGHT = (1.0, 1.8)  # metres
 HANDHELD_FOV = (55.0, 75.0)  # degrees across the image
 HANDHELD_FILL = (0.2, 1.6)  # body height over image height; past 1 cuts it off
+HANDHELD_PORTRAIT = (1.6, 3.0)  # head and shoulders to half a body
+HANDHELD_PORTRAIT_SHARE = 0.2
 HANDHELD_MAX_PITCH = 30.0  # degrees up or down
 HANDHELD_MIN_DISTANCE = 0.6  # metres from the body's axis
 
@@ -356,7 +372,8 @@ def handheld_camera(
     centre = vertices[:, :2].mean(0)
     front = np.arctan2(facing[0], facing[1])
     for _ in range(attempts):
-        fill = rng.uniform(*HANDHELD_FILL)
+        portrait = rng.random() < HANDHELD_PORTRAIT_SHARE
+        fill = rng.uniform(*(HANDHELD_PORTRAIT if portrait else HANDHELD_FILL))
         distance = max(span * focal / (fill * height), HANDHELD_MIN_DISTANCE)
         spread = np.pi if rng.random() < 0.2 else np.radians(80)
         azimuth = front + rng.uniform(-spread, spread)
