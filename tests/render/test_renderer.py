@@ -81,7 +81,9 @@ def test_light_colour_tints_and_brightens(renderer):
     grey = [box_mesh([0, 0, 1.5], [1.0, 1.0, 0.1], 0, color=(0.5, 0.5, 0.5))]
     view = View.from_camera(CAMERA)
     white = renderer.render(grey, view, Light(ambient=0.5))
-    warm = renderer.render(grey, view, Light(ambient=0.5, color=np.array([1.3, 1.1, 0.9])))
+    warm = renderer.render(
+        grey, view, Light(ambient=0.5, color=np.array([1.3, 1.1, 0.9]))
+    )
     inside = white.instance == 0
     w = white.color[inside].astype(float).mean(0)
     t = warm.color[inside].astype(float).mean(0)

@@ -71,6 +71,7 @@ def test_a_crossed_leg_lies_over_the_other_and_a_lean_moves_the_neck(anny_body):
     assert crossed["left_knee"][2] > crossed["right_knee"][2] + 0.1
     assert crossed["left_knee"][0] < upright["left_knee"][0] - 0.1
     assert abs(upright["left_knee"][2] - upright["right_knee"][2]) < 0.05
+
     # leaning back moves the neck behind the pelvis (+y), on the edge before it
     def neck_behind(joints):
         return joints["neck"][1] - joints["pelvis"][1]
