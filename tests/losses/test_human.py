@@ -74,3 +74,16 @@ def test_body_frame_undoes_the_root_rotation(rng):
     turned_joints = root_relative(joints, joints) @ turn.transpose(1, 2)
     local = body_frame(turned_points, turned_joints, turn)
     assert torch.allclose(local, root_relative(points, joints), atol=1e-6)
+
+
+def test_keypoints_far_outside_the_crop_do_not_count():
+    """A portrait's feet project metres below the crop: only the joints whose
+    truth lies near the crop are compared, and wild predictions are clamped."""
+    from humanscene.losses.human import keypoint_loss
+
+    truth = torch.tensor([[[0.0, 0.0], [0.5, -0.5], [0.0, 9.0], [float("nan"), 0.0]]])
+    pred = torch.tensor([[[1.0, 0.0], [0.5, -0.5], [0.0, -50.0], [0.0, 0.0]]])
+    assert float(keypoint_loss(pred, truth)) == pytest.approx(1.0 / 4)
+    wild = torch.tensor([[[100.0, 0.0], [0.5, -0.5], [0.0, 0.0], [0.0, 0.0]]])
+    assert float(keypoint_loss(wild, truth)) == pytest.approx(16.0 / 4)
+    assert float(keypoint_loss(pred, torch.full_like(truth, 5.0))) == 0.0

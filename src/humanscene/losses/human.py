@@ -7,8 +7,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import torch
 from torch import Tensor
 from torch.nn.functional import cross_entropy, l1_loss, mse_loss
+
+# 2D joints count where the truth lies within the crop grown by half (crop
+# coordinates, [-1, 1] is the crop); a portrait's feet, metres below the
+# frame, would otherwise dominate. Predictions are clamped to this range.
+KEYPOINT_REACH = 1.5
+KEYPOINT_CLAMP = 4.0
 
 
 @dataclass
@@ -55,7 +62,9 @@ def human_loss_terms(
 
     Vertices and 3D joints are compared root-relative in the camera frame
     (L2); poses as rotation matrices (L2), shapes L1; 2D joints are the full
-    perspective projections mapped into the crop's [-1, 1] coordinates (L2);
+    perspective projections mapped into the crop's [-1, 1] coordinates (L2,
+    :func:`keypoint_loss`: only joints whose truth lies near the crop, a
+    deviation from the paper's all-joint term);
     the translation term is the L1 distance (m) of the camera-frame root
     joints ``pred_root``, ``gt_root`` (B, 3); the heading term the
     cross-entropy of the heading bins' logits (B, bins) against the true bins
@@ -71,7 +80,7 @@ def human_loss_terms(
         ),
         pose=mse_loss(pred_pose, gt_pose),
         shape=l1_loss(pred_shape, gt_shape),
-        keypoints2d=mse_loss(pred_keypoints, gt_keypoints),
+        keypoints2d=keypoint_loss(pred_keypoints, gt_keypoints),
         joints3d=mse_loss(
             root_relative(pred_joints, pred_joints),
             root_relative(gt_joints, gt_joints),
@@ -79,3 +88,15 @@ def human_loss_terms(
         translation=l1_loss(pred_root, gt_root),
         heading=heading,
     )
+
+
+def keypoint_loss(pred: Tensor, truth: Tensor) -> Tensor:
+    """Mean squared error of 2D joints (B, J, 2) in crop coordinates over the
+    joints whose truth lies within ``KEYPOINT_REACH`` of the crop's centre
+    (each coordinate), predictions clamped to ``KEYPOINT_CLAMP``; zero when
+    none does."""
+    near = (truth.abs() <= KEYPOINT_REACH).all(dim=-1, keepdim=True)
+    counted = near.expand_as(pred)
+    error = (pred.clamp(-KEYPOINT_CLAMP, KEYPOINT_CLAMP) - truth) ** 2
+    error = torch.where(counted, error, torch.zeros_like(error))
+    return error.sum() / counted.sum().clamp(min=1)
