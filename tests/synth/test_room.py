@@ -77,19 +77,27 @@ def test_focal_length_is_prox_scaled():
     )
 
 
-def test_handheld_cameras_are_like_photos():
-    """A handheld camera stands in the room clear of furniture, 1.0-1.8 m up,
-    with a phone's field of view, looking at the person."""
-    from humanscene.synth.room import HANDHELD_FOV, handheld_camera
+def handheld_photos(seeds: int):
+    """(room, camera) of handheld photos of a 1.7 m column of points at the
+    origin facing -y, one per seed that finds a spot, 384 x 216."""
+    from humanscene.synth.room import handheld_camera
 
-    made = 0
-    for seed in range(12):
+    for seed in range(seeds):
         rng = np.random.default_rng(seed)
         room = make_room(rng)
         body = rng.uniform([-0.2, -0.2, 0.0], [0.2, 0.2, 1.7], (500, 3))
         camera = handheld_camera(room, body, np.array([0.0, -1.0]), rng, 384, 216)
-        if camera is None:
-            continue
+        if camera is not None:
+            yield room, camera
+
+
+def test_handheld_cameras_are_like_photos():
+    """A handheld camera stands in the room clear of furniture, 1.0-1.8 m up,
+    with a phone's field of view, looking at the person."""
+    from humanscene.synth.room import HANDHELD_FOV
+
+    made = 0
+    for room, camera in handheld_photos(12):
         made += 1
         eye = camera.world_from_camera[:3, 3].numpy()
         assert 1.0 <= eye[2] <= 1.8
@@ -105,16 +113,8 @@ def test_handheld_cameras_are_like_photos():
 def test_some_handheld_photos_are_portraits():
     """One photo in five frames the head and shoulders or half the body: the
     head in view, the feet far below the image."""
-    from humanscene.synth.room import handheld_camera
-
     fills, tops = [], []
-    for seed in range(40):
-        rng = np.random.default_rng(seed)
-        room = make_room(rng)
-        body = rng.uniform([-0.2, -0.2, 0.0], [0.2, 0.2, 1.7], (500, 3))
-        camera = handheld_camera(room, body, np.array([0.0, -1.0]), rng, 384, 216)
-        if camera is None:
-            continue
+    for _, camera in handheld_photos(40):
         ends = camera.to_camera(torch.tensor([[0.0, 0.0, 1.7], [0.0, 0.0, 0.0]]))
         v = (ends[:, 1] / ends[:, 2] * camera.K[1, 1] + camera.K[1, 2]).numpy()
         fills.append((v[1] - v[0]) / 216)
