@@ -13,7 +13,7 @@ from torch.nn.functional import cross_entropy, l1_loss, mse_loss
 
 # 2D joints count where the truth lies within the crop grown by half (crop
 # coordinates, [-1, 1] is the crop); a portrait's feet, metres below the
-# frame, would otherwise dominate. Predictions are clamped to this range.
+# frame, would otherwise dominate. Predictions are clamped to +-KEYPOINT_CLAMP.
 KEYPOINT_REACH = 1.5
 KEYPOINT_CLAMP = 4.0
 

@@ -165,8 +165,8 @@ def sit_style(rng: np.random.Generator) -> SitStyle:
     posture = rng.choice(3, p=[0.5, 0.25, 0.25])
     lean = [rng.uniform(-0.15, 0.05), rng.uniform(-0.45, -0.2), rng.uniform(0.1, 0.35)]
     cross = str(rng.choice(["", "left", "right"], p=[0.66, 0.17, 0.17]))
-    hands = ["lap", "knees", "thighs", "crossed"]
-    hands = str(rng.choice(hands, p=[0.4, 0.2, 0.25, 0.15]))
+    kinds = ["lap", "knees", "thighs", "crossed"]
+    hands = str(rng.choice(kinds, p=[0.4, 0.2, 0.25, 0.15]))
     return SitStyle(float(lean[posture]), cross, hands)
 
 
