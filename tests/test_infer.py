@@ -132,6 +132,74 @@ def test_reconstruct_command_and_its_errors(
         assert not failed.exists()
 
 
+def test_reconstructs_total3d_inputs(tiny_checkpoints, frame, tmp_path, capsys):
+    """Total3D's detections.json (NYU-40 classes) and cam_K.txt, end to end: the
+    file's K is the camera's, the pose is estimated, unknown classes are named."""
+    import json
+
+    from PIL import Image
+
+    from humanscene.cli import main
+    from humanscene.scene import Scene
+
+    image, truth = frame
+    Image.fromarray(image).save(tmp_path / "photo.png")
+    nyu = {"cabinet": "night_stand", "shelf": "bookshelf"}
+    detections = [
+        {"bbox": o.box2d.tolist(), "class": nyu.get(o.category, o.category)}
+        for o in truth.objects
+    ]
+    detections += [{"bbox": truth.humans[0].box2d.tolist(), "class": "person"}]
+    detections += [{"bbox": [1, 1, 20, 20], "class": "lamp"}]
+    (tmp_path / "detections.json").write_text(json.dumps(detections))
+    K = truth.camera.K
+    np.savetxt(tmp_path / "cam_K.txt", K.numpy())
+    args = [
+        "reconstruct", str(tmp_path / "photo.png"),
+        "--detections", str(tmp_path / "detections.json"),
+        "--object-ckpt", str(tiny_checkpoints / "objectnet.pt"),
+        "--human-ckpt", str(tiny_checkpoints / "humannet.pt"),
+    ]  # fmt: skip
+    out = tmp_path / "out"
+    assert (
+        main([*args, "--intrinsics", str(tmp_path / "cam_K.txt"), "--out", str(out)])
+        == 0
+    )
+    printed = capsys.readouterr().out
+    assert "skipped detections" in printed and "lamp" in printed
+    scene = Scene.load(out / "scene.json")
+    assert torch.allclose(scene.camera.K, K)
+    assert "estimated" in scene.meta["camera_pose"]
+    assert [o.category for o in scene.objects] == [o.category for o in truth.objects]
+    assert len(scene.humans) == 1
+
+    pose_less = {
+        k: v for k, v in truth.camera.to_dict().items() if k != "world_from_camera"
+    }
+    (tmp_path / "camera.json").write_text(json.dumps(pose_less))
+    out = tmp_path / "out_camera"
+    assert (
+        main([*args, "--camera", str(tmp_path / "camera.json"), "--out", str(out)]) == 0
+    )
+    assert "estimated" in Scene.load(out / "scene.json").meta["camera_pose"]
+    capsys.readouterr()
+
+    bad = {
+        "short.txt": ("1 0 0\n0 1 0\n", "3 lines of 3 numbers"),
+        "words.txt": ("a b c\n0 1 0\n0 0 1\n", "not 3 lines of 3 numbers"),
+        "negative.txt": ("-500 0 10\n0 500 10\n0 0 1\n", "positive focal lengths"),
+        "missing.txt": (None, "no such intrinsics file"),
+    }
+    for name, (text, message) in bad.items():
+        if text is not None:
+            (tmp_path / name).write_text(text)
+        failed = tmp_path / f"failed_{name}"
+        code = main([*args, "--intrinsics", str(tmp_path / name), "--out", str(failed)])
+        err = capsys.readouterr().err
+        assert code == 2 and message in err and "Traceback" not in err, (name, err)
+        assert not failed.exists()
+
+
 def reconstruct_grace_hopper(tmp_path, finder: str):
     """Grace Hopper's portrait (matplotlib's sample photo) reconstructed by
     the command line with the shipped weights; her Human, their joints and

@@ -116,7 +116,15 @@ def broken(edit) -> dict:
         ),
         (
             lambda d: d["camera"].update(K=[[1, 0, 0], [0, 0, 0], [0, 0, 1]]),
-            "camera.K must be invertible",
+            "camera.K must have positive focal lengths",
+        ),
+        (
+            lambda d: d["camera"].update(K=[[-5, 0, 0], [0, 5, 0], [0, 0, 1]]),
+            "camera.K must have positive focal lengths",
+        ),
+        (
+            lambda d: d["camera"].update(K=[[5, 0, 0], [0, 5, 0], [0, 1, 1]]),
+            "last row 0 0 1",
         ),
         (lambda d: d["camera"].update(width=-5), "camera.width must be a positive"),
         (

@@ -177,7 +177,7 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
     from humanscene.data.images import read_rgb
     from humanscene.export import export_scene
     from humanscene.infer import Reconstructor
-    from humanscene.scene import Camera
+    from humanscene.scene import Camera, load_intrinsics
 
     image = read_rgb(args.image)
     height, width = image.shape[:2]
@@ -195,21 +195,37 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
             )
         if person is not None:
             detections.people.append(person)
-    camera = Camera.load(args.camera) if args.camera else None
+    camera, intrinsics = None, None
+    if args.camera:
+        camera, posed = Camera.read(args.camera)
+        if not posed:  # intrinsics alone: the pose is estimated
+            _check_camera_size(camera, args.camera, width, height)
+            camera, intrinsics = None, camera.K
+    elif args.intrinsics:
+        intrinsics = load_intrinsics(args.intrinsics)
     reconstructor = Reconstructor.from_checkpoint(
         args.object_ckpt, args.human_ckpt, args.precision
     )
-    scene = reconstructor(image, detections, camera)
+    scene = reconstructor(image, detections, camera, intrinsics)
     scene.image = str(Path(args.image).resolve())
     for path in export_scene(scene, image, args.out, reconstructor.body):
         print(path)
-    for line in consistency_lines(scene):
+    for line in summary_lines(scene):
         print(line)
     return 0
 
 
-def consistency_lines(scene) -> list[str]:
-    """One line per person: how well the body fits what BlazePose sees."""
+def _check_camera_size(camera, path, width: int, height: int) -> None:
+    if (camera.width, camera.height) != (width, height):
+        raise InputError(
+            f"{path}: the camera is {camera.width}x{camera.height}, the image "
+            f"{width}x{height}"
+        )
+
+
+def summary_lines(scene) -> list[str]:
+    """One line per person (how well the body fits what BlazePose sees), then
+    what was assumed or left out."""
     lines = []
     for p, score in enumerate(scene.meta.get("consistency", [])):
         error, iou = score["keypoint_error"], score["mask_iou"]
@@ -222,8 +238,9 @@ def consistency_lines(scene) -> list[str]:
         if iou is not None:
             parts.append(f"mask IoU {iou:.2f}")
         lines.append(f"person {p}: " + ", ".join(parts))
-    if "people" in scene.meta:
-        lines.append(f"people: {scene.meta['people']}")
+    for key in ("people", "camera_pose", "skipped_detections"):
+        if key in scene.meta:
+            lines.append(f"{key.replace('_', ' ')}: {scene.meta[key]}")
     return lines
 
 
@@ -397,7 +414,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="detections JSON (see README); without people in it, the person is "
         "found with mediapipe (the detect extra)",
     )
-    reconstruct.add_argument("--camera", help="camera JSON (K, width, height, pose)")
+    known = reconstruct.add_mutually_exclusive_group()
+    known.add_argument(
+        "--camera",
+        help="camera JSON (K, width, height, world_from_camera); without "
+        "world_from_camera the pose is estimated",
+    )
+    known.add_argument(
+        "--intrinsics",
+        metavar="CAM_K_TXT",
+        help="Total3D's cam_K.txt (3x3 K as text); the pose is estimated",
+    )
     reconstruct.add_argument("--out", required=True, help="folder for the outputs")
     reconstruct.add_argument(
         "--object-ckpt", help="RUN/objectnet.pt (default: shipped weights)"

@@ -79,6 +79,7 @@ CONTACT_TOLERANCE_M = 0.02
 # Scene validation tolerances.
 ROTATION_ATOL = 1e-3  # max |R^T R - I| and |det R - 1| for a valid rotation
 BOX2D_SLACK_PX = 1.0  # how far an image box may stick out of the image
+MIN_BOX_PX = 2.0  # the least width and height of a detection inside the image
 
 # Object categories and their size priors: mean full extents (width along the
 # object's x, depth along y, height along z) in metres and the relative spread
@@ -110,6 +111,21 @@ SIZE_SPREAD: dict[str, float] = {
     "bed": 0.10,
     "cabinet": 0.18,
     "shelf": 0.15,
+}
+
+# Total3D's and Implicit3DUnderstanding's NYU-40 class names (their
+# detections.json) onto ours; "person" gives a person, other classes are left out.
+NYU40_CATEGORIES: dict[str, str] = {
+    "chair": "chair",
+    "sofa": "sofa",
+    "table": "table",
+    "desk": "desk",
+    "bed": "bed",
+    "cabinet": "cabinet",
+    "dresser": "cabinet",
+    "night_stand": "cabinet",
+    "bookshelf": "shelf",
+    "shelves": "shelf",
 }
 
 # Scene-graph node types for the optional one-hot (docs/spec.md §4 option node_type):

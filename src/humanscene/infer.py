@@ -44,7 +44,7 @@ from humanscene.models.human_net import (
 from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
 from humanscene.render.renderer import Renderer, RenderMesh, View
-from humanscene.scene import Camera, Human, Scene, SceneObject
+from humanscene.scene import Camera, Human, Scene, SceneObject, check_intrinsics
 
 DEFAULT_CAMERA_HEIGHT = 1.5  # metres, when neither camera nor person tells
 
@@ -160,6 +160,7 @@ class Reconstructor:
         image: np.ndarray | Tensor,
         detections: Detections,
         camera: Camera | None = None,
+        intrinsics: Tensor | None = None,
     ) -> Scene:
         """Reconstruct one frame.
 
@@ -168,6 +169,8 @@ class Reconstructor:
             detections: its objects and people (every person is reconstructed,
                 in one batch; none gives the furniture alone).
             camera: intrinsics and pose; estimated when None (see module doc).
+            intrinsics: (3, 3) K when only the intrinsics are known (Total3D's
+                ``cam_K.txt``): the pose is estimated as without a camera.
         """
         stages: dict[str, float] = {}
         start = time.perf_counter()
@@ -180,7 +183,15 @@ class Reconstructor:
         height, width = image.shape[:2]
         images = image_tensor(image)[None]
         meta: dict = {"generator": "humanscene.Reconstructor"}
-        if camera is None:
+        if detections.skipped:
+            meta["skipped_detections"] = (
+                f"classes without a counterpart here: {sorted(set(detections.skipped))}"
+            )
+        if camera is not None and intrinsics is not None:
+            raise InputError("give a camera or intrinsics, not both")
+        if intrinsics is not None:
+            K = check_intrinsics(intrinsics, "intrinsics").float()
+        elif camera is None:
             K = default_intrinsics(width, height)
             meta["focal"] = "from the image size: f = sqrt(W^2 + H^2)"
         else:

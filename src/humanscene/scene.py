@@ -163,9 +163,7 @@ class Camera:
     world_from_camera: Tensor = field(default_factory=lambda: torch.eye(4))
 
     def __post_init__(self) -> None:
-        self.K = _tensor(self.K, (3, 3), "camera.K")
-        if abs(float(torch.linalg.det(self.K.double()))) < 1e-9:
-            raise SceneFormatError("camera.K must be invertible (focal lengths > 0)")
+        self.K = check_intrinsics(self.K, "camera.K")
         self.width = _positive_int(self.width, "camera.width")
         self.height = _positive_int(self.height, "camera.height")
         transform = _tensor(self.world_from_camera, (4, 4), "camera.world_from_camera")
@@ -211,6 +209,12 @@ class Camera:
     def load(cls, path: str | os.PathLike) -> Camera:
         """A camera file: ``{"K": 3x3, "width", "height", "world_from_camera":
         4x4 (optional)}``, as the ``camera`` entry of ``scene.json``."""
+        return cls.read(path)[0]
+
+    @classmethod
+    def read(cls, path: str | os.PathLike) -> tuple[Camera, bool]:
+        """:meth:`load`, and whether the file gives the pose
+        (``world_from_camera``; without it the pose is the identity)."""
         path = Path(path)
         try:
             data = json.loads(path.read_text())
@@ -223,9 +227,46 @@ class Camera:
         if not isinstance(data, dict):
             raise SceneFormatError(f"{path}: expected a JSON object")
         try:
-            return cls.from_dict(data)
+            return cls.from_dict(data), "world_from_camera" in data
         except SceneFormatError as error:
             raise SceneFormatError(f"{path}: {error}") from None
+
+
+def check_intrinsics(value: Any, name: str) -> Tensor:
+    """A pinhole K (3, 3): finite, focal lengths > 0, last row 0 0 1."""
+    K = _tensor(value, (3, 3), name)
+    if not (K[0, 0] > 0 and K[1, 1] > 0):
+        raise SceneFormatError(
+            f"{name} must have positive focal lengths K[0][0], K[1][1]; got "
+            f"{K[0, 0].item():g}, {K[1, 1].item():g}"
+        )
+    if K[1, 0] != 0 or not torch.allclose(K[2], torch.tensor([0.0, 0.0, 1.0])):
+        raise SceneFormatError(
+            f"{name} must be upper triangular with last row 0 0 1; got {K.tolist()}"
+        )
+    return K
+
+
+def load_intrinsics(path: str | os.PathLike) -> Tensor:
+    """Total3D's ``cam_K.txt``: the 3x3 intrinsics as text, one row per line."""
+    path = Path(path)
+    try:
+        rows = [line.split() for line in path.read_text().splitlines() if line.strip()]
+        values = [[float(v) for v in row] for row in rows]
+    except FileNotFoundError:
+        raise SceneFormatError(f"{path}: no such intrinsics file") from None
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        raise SceneFormatError(
+            f"{path}: not 3 lines of 3 numbers (Total3D's cam_K.txt; {error})"
+        ) from None
+    if [len(row) for row in values] != [3, 3, 3]:
+        raise SceneFormatError(
+            f"{path}: expected 3 lines of 3 numbers (Total3D's cam_K.txt)"
+        )
+    try:
+        return check_intrinsics(values, "K")
+    except SceneFormatError as error:
+        raise SceneFormatError(f"{path}: {error}") from None
 
 
 @dataclass

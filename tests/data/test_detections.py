@@ -51,11 +51,35 @@ def test_reads_boxes_png_and_rle_masks(tmp_path):
         ({"people": [{"box": [0, 0, 5, 5], "mask": mask_to_rle(np.ones((4, 4)))}]},
          "mask is 4x4, the image 60x40"),
         ({"chairs": []}, "unknown keys"),
+        ({"people": [{"box": [59.999, 0, 80, 30]}]}, "less than 2.0 px a side"),
+        ([{"bbox": [0, 0, 5, 5]}], r"\[0\]: expected \{'bbox'"),
+        ([{"bbox": [0, 0, 5], "class": "bed"}], "4 finite numbers"),
+        ([{"bbox": [0, 0, 5, 5], "class": 3}], "class must be a string"),
+        ("chairs", "Total3D's list"),
     ],
 )  # fmt: skip
 def test_bad_files_name_the_entry(tmp_path, data, message):
     with pytest.raises(InputError, match=message):
         Detections.load(write(tmp_path, data), 60, 40)
+
+
+def test_reads_total3d_detections(tmp_path):
+    path = write(
+        tmp_path,
+        [
+            {"bbox": [1, 2, 30, 20], "class": "night_stand"},
+            {"bbox": [0, 0, 59, 39], "class": "bookshelf"},
+            {"bbox": [10, 5, 50, 38], "class": "person"},
+            {"bbox": [3, 3, 9, 9], "class": "pillow"},
+            {"bbox": [3, 3, 29, 19], "class": "sofa"},
+            {"bbox": [5, 5, 15, 15], "class": "lamp"},
+        ],
+    )
+    detections = Detections.load(path, 60, 40)
+    assert [o.category for o in detections.objects] == ["cabinet", "shelf", "sofa"]
+    assert detections.objects[0].box2d.tolist() == [1, 2, 30, 20]
+    assert [p.box2d.tolist() for p in detections.people] == [[10, 5, 50, 38]]
+    assert detections.skipped == ["pillow", "lamp"]
 
 
 def test_missing_and_corrupt_files(tmp_path):

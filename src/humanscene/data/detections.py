@@ -14,6 +14,11 @@ Boxes are pixels in the image. A mask is optional: a PNG path (relative to the
 JSON file; non-zero = inside) or COCO-style RLE as in ``scene.json``. Object
 masks are amodal where the detector gives them so; without one, the box
 stands in (minus the person, as docs/spec.md §6 says for inference).
+
+Total3D's and Implicit3DUnderstanding's ``detections.json`` is read too: a
+list of ``{"bbox": [x1, y1, x2, y2], "class": NAME}`` with NYU-40 class names,
+mapped by ``NYU40_CATEGORIES`` (``"person"`` gives a person); the classes
+without a counterpart are left out and listed in ``Detections.skipped``.
 """
 
 from __future__ import annotations
@@ -27,8 +32,9 @@ import torch
 from PIL import Image, UnidentifiedImageError
 from torch import Tensor
 
-from humanscene.constants import OBJECT_CATEGORIES
+from humanscene.constants import MIN_BOX_PX, NYU40_CATEGORIES, OBJECT_CATEGORIES
 from humanscene.errors import InputError, SceneFormatError
+from humanscene.geometry.boxes2d import box_size
 from humanscene.scene import Scene, mask_from_rle
 
 
@@ -46,10 +52,12 @@ class Detection:
 
 @dataclass
 class Detections:
-    """A frame's detected objects and people."""
+    """A frame's detected objects and people, and the class names of the
+    detections left out (categories without a counterpart here)."""
 
     objects: list[Detection] = field(default_factory=list)
     people: list[Detection] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
 
     @classmethod
     def load(cls, path: str | Path, width: int, height: int) -> Detections:
@@ -61,8 +69,13 @@ class Detections:
             raise InputError(f"{path}: no such detections file") from None
         except (json.JSONDecodeError, UnicodeDecodeError) as error:
             raise InputError(f"{path}: not valid JSON ({error})") from None
+        if isinstance(data, list):
+            return _total3d(data, path, width, height)
         if not isinstance(data, dict):
-            raise InputError(f"{path}: expected an object with 'objects' and 'people'")
+            raise InputError(
+                f"{path}: expected an object with 'objects' and 'people', or "
+                "Total3D's list of {'bbox', 'class'}"
+            )
         unknown = set(data) - {"objects", "people"}
         if unknown:
             raise InputError(f"{path}: unknown keys {sorted(unknown)}")
@@ -125,9 +138,37 @@ def _detection(item, kind, where, folder: Path, width, height) -> Detection:
             f"{where}: category must be one of {list(OBJECT_CATEGORIES)}; "
             f"got {category!r}"
         )
-    box = item.get("box")
+    box = _box(item.get("box"), where, width, height)
+    mask = item.get("mask")
+    if mask is not None:
+        mask = _mask(mask, where, folder, width, height)
+    return Detection(category, box, mask)
+
+
+def _total3d(items: list, path: Path, width, height) -> Detections:
+    """Total3D's detections list: NYU-40 classes onto ours (see module doc)."""
+    out = Detections()
+    for i, item in enumerate(items):
+        where = f"{path}: [{i}]"
+        if not isinstance(item, dict) or not {"bbox", "class"} <= set(item):
+            raise InputError(f"{where}: expected {{'bbox': [x1, y1, x2, y2], 'class'}}")
+        name = item["class"]
+        if not isinstance(name, str):
+            raise InputError(f"{where}: class must be a string; got {name!r}")
+        box = _box(item["bbox"], where, width, height)
+        if name == "person":
+            out.people.append(Detection("person", box))
+        elif name in NYU40_CATEGORIES:
+            out.objects.append(Detection(NYU40_CATEGORIES[name], box))
+        else:
+            out.skipped.append(name)
+    return out
+
+
+def _box(value, where, width, height) -> Tensor:
+    """A checked (4,) pixel box, cut to the image."""
     try:
-        box = torch.tensor(box, dtype=torch.float32)
+        box = torch.tensor(value, dtype=torch.float32)
     except (TypeError, ValueError):
         raise InputError(f"{where}: box must be 4 numbers [x0, y0, x1, y1]") from None
     if box.shape != (4,) or not torch.isfinite(box).all():
@@ -142,10 +183,12 @@ def _detection(item, kind, where, folder: Path, width, height) -> Detection:
             f"{where}: box {box.tolist()} lies outside the {width}x{height} image"
         )
     box = clip_box(box, width, height)
-    mask = item.get("mask")
-    if mask is not None:
-        mask = _mask(mask, where, folder, width, height)
-    return Detection(category, box, mask)
+    if (box_size(box) < MIN_BOX_PX).any():
+        raise InputError(
+            f"{where}: box {value} keeps less than {MIN_BOX_PX} px a side inside "
+            f"the {width}x{height} image"
+        )
+    return box
 
 
 def _mask(value, where, folder: Path, width, height) -> Tensor:
