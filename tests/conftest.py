@@ -16,6 +16,18 @@ def anny_body():
     return load_body_model("anny")
 
 
+@pytest.fixture(scope="session")
+def grace_hopper() -> np.ndarray:
+    """matplotlib's sample photo: a head-and-shoulders portrait, 512 x 600."""
+    from pathlib import Path
+
+    import matplotlib
+    from PIL import Image
+
+    path = Path(matplotlib.get_data_path()) / "sample_data" / "grace_hopper.jpg"
+    return np.asarray(Image.open(path).convert("RGB"))
+
+
 @pytest.fixture
 def rng() -> torch.Generator:
     return torch.Generator().manual_seed(0)

@@ -226,11 +226,12 @@ def reconstruct_grace_hopper(tmp_path, finder: str):
     return human, out.joints[0], scene
 
 
-@pytest.mark.parametrize("finder", ["hand-written box", "mediapipe"])
+@pytest.mark.parametrize("finder", ["hand-written box", "found"])
 def test_reconstructs_a_real_photo_with_the_shipped_weights(tmp_path, finder):
-    """With a box of her visible, cut-off body or mediapipe's (which extends
-    past the frame to the whole body): the body stands upright in the
-    camera's view and its head projects onto her face or cap."""
+    """With a box of her visible, cut-off body or the one found (NanoDet's,
+    made BlazePose's, which extends past the frame to the whole body): the
+    body stands upright in the camera's view and its head projects onto her
+    face or cap."""
     _, joints, scene = reconstruct_grace_hopper(tmp_path, finder)
     joints_cam = scene.camera.to_camera(joints)
     up_cam = joints_cam[15] - joints_cam[0]  # pelvis to head
@@ -238,6 +239,8 @@ def test_reconstructs_a_real_photo_with_the_shipped_weights(tmp_path, finder):
     head = scene.camera.project(joints[15:16])[0]
     assert FACE[0] < head[0] < FACE[2] and FACE[1] < head[1] < FACE[3], head
     assert scene.meta["consistency"][0]["keypoint_error"] is not None
+    if finder == "found":
+        assert scene.meta["detections"].startswith("found by NanoDet")
 
 
 @pytest.mark.xfail(

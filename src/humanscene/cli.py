@@ -181,20 +181,22 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
 
     image = read_rgb(args.image)
     height, width = image.shape[:2]
-    detections = Detections()
+    detections, found = Detections(), None
     if args.detections is not None:
         detections = Detections.load(args.detections, width, height)
     if not detections.people:
-        from humanscene.data.detect import detect_person
+        from humanscene.data.detect import find_in_photo
 
-        person = detect_person(image)
-        if person is None and not detections.objects:
+        seen, found = find_in_photo(image, furniture=args.detections is None)
+        detections.people = seen.people
+        if args.detections is None:
+            detections.objects = seen.objects
+        print(found)
+        if not detections.people and not detections.objects:
             raise InputError(
-                f"{args.image}: no person found and no furniture given; give "
-                "boxes in --detections FILE (see the README)"
+                f"{args.image}: no person or furniture found; give boxes in "
+                "--detections FILE (see the README)"
             )
-        if person is not None:
-            detections.people.append(person)
     camera, intrinsics = None, None
     if args.camera:
         camera, posed = Camera.read(args.camera)
@@ -208,6 +210,8 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
     )
     scene = reconstructor(image, detections, camera, intrinsics)
     scene.image = str(Path(args.image).resolve())
+    if found is not None:
+        scene.meta["detections"] = found
     for path in export_scene(scene, image, args.out, reconstructor.body):
         print(path)
     for line in summary_lines(scene):

@@ -1,5 +1,4 @@
 import builtins
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,17 +7,9 @@ from humanscene.data.detect import detect_person
 from humanscene.errors import InputError
 
 
-def grace_hopper() -> np.ndarray:
-    import matplotlib
-    from PIL import Image
-
-    path = Path(matplotlib.get_data_path()) / "sample_data" / "grace_hopper.jpg"
-    return np.asarray(Image.open(path).convert("RGB"))
-
-
-def test_finds_the_person_in_a_real_photo():
+def test_finds_the_person_in_a_real_photo(grace_hopper):
     pytest.importorskip("mediapipe")
-    image = grace_hopper()  # a head-and-shoulders portrait, 512 x 600
+    image = grace_hopper  # a head-and-shoulders portrait, 512 x 600
     person = detect_person(image)
     assert person is not None and person.keypoints.shape == (33, 3)
     nose, left_shoulder, right_shoulder = person.keypoints[[0, 11, 12]]
@@ -43,7 +34,7 @@ def test_without_mediapipe_the_error_says_how_to_install(monkeypatch):
         detect_person(np.zeros((8, 8, 3), np.uint8))
 
 
-def test_blazepose_in_a_box_gives_photo_coordinates():
+def test_blazepose_in_a_box_gives_photo_coordinates(grace_hopper):
     """In a box around her, BlazePose's keypoints and mask come back in the
     photo's pixels: the nose on her face, the mask over her."""
     pytest.importorskip("mediapipe")
@@ -51,7 +42,7 @@ def test_blazepose_in_a_box_gives_photo_coordinates():
 
     from humanscene.data.detect import PoseFinder
 
-    image = grace_hopper()
+    image = grace_hopper
     with PoseFinder() as finder:
         found = finder.in_box(image, torch.tensor([40.0, 60, 480, 600]))
         assert (

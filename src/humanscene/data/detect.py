@@ -1,4 +1,4 @@
-"""People in a photo, found with mediapipe's BlazePose.
+"""People in a photo, found with mediapipe's BlazePose (and NanoDet).
 
 mediapipe 0.10.21 is the last release whose wheel ships its pose models (no
 download at run time); ``make`` installs it (``requirements-nodeps.txt``).
@@ -8,13 +8,15 @@ axes) and a person mask. :class:`PoseFinder` runs it on a whole photo (the
 most prominent person) or inside a person's box (:meth:`PoseFinder.in_box`,
 on a square crop around it: how each person of a detections file, and each
 synthetic person when a dataset is made, gets their keypoints).
+:func:`find_in_photo` finds every person and piece of furniture with NanoDet
+(:mod:`humanscene.data.nanodet`), each person's box then made BlazePose's.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -22,14 +24,16 @@ import torch
 from torch import Tensor
 
 from humanscene.constants import BLAZEPOSE_LANDMARKS as LANDMARKS
-from humanscene.data.detections import Detection
+from humanscene.data.detections import Detection, Detections
 from humanscene.errors import InputError
+from humanscene.geometry.iou import iou_2d
 
 MASK_THRESHOLD = 0.5
 BOX_CROP_SCALE = 1.2  # square crop side over the person box's longer side
 BOX_CROP_PX = 256  # BlazePose's detector and landmark model read 224-256 px
 # the photo is kept this share of the box around it, blacked out beyond
 BOX_MARGIN = 0.1
+SAME_PERSON_IOU = 0.7  # found people whose boxes overlap more are one
 INSTALL = (
     "pip install --no-deps mediapipe==0.10.21 (requirements-nodeps.txt; `make "
     "install` does it), with protobuf 6.33 and absl-py, attrs, flatbuffers"
@@ -224,3 +228,43 @@ def detect_person(
     found = finder(image)
     height, width = image.shape[:2]
     return None if found is None else detection_from_pose(found, width, height)
+
+
+def find_in_photo(
+    image: np.ndarray, furniture: bool = True, finder: PoseFinder | None = None
+) -> tuple[Detections, str]:
+    """Every person (and, with ``furniture``, every chair, sofa, table and bed)
+    in an (H, W, 3) uint8 RGB photo, and a line saying what was found.
+
+    NanoDet gives the boxes; BlazePose, run in each person's box, gives the
+    person's box of the whole body (as synthetic people's boxes are) and their
+    keypoints; a person it finds nothing in keeps NanoDet's box. People whose
+    boxes then overlap by IoU > ``SAME_PERSON_IOU`` are one. When NanoDet finds
+    nobody, BlazePose's most prominent person is taken.
+    """
+    from humanscene.data.nanodet import SCORE_THRESHOLD, NanoDet, detections_from
+
+    if finder is None:
+        with PoseFinder() as own:
+            return find_in_photo(image, furniture, own)
+    height, width = image.shape[:2]
+    found = detections_from(NanoDet()(image), width, height)
+    people: list[Detection] = []
+    for person in found.people:
+        estimate = finder.in_box(image, person.box2d)
+        refined = (
+            None if estimate is None else detection_from_pose(estimate, width, height)
+        )
+        person = person if refined is None else replace(refined, score=person.score)
+        if all(iou_2d(person.box2d, p.box2d) <= SAME_PERSON_IOU for p in people):
+            people.append(person)
+    how = f"NanoDet (score > {SCORE_THRESHOLD})"
+    if not people:
+        alone = detect_person(image, finder)
+        people = [] if alone is None else [alone]
+        how = "BlazePose (NanoDet found nobody)"
+    objects = found.objects if furniture else []
+    summary = f"{len(people)} {'person' if len(people) == 1 else 'people'}"
+    if furniture:
+        summary += f", {len(objects)} furniture"
+    return Detections(objects, people), f"found by {how}: {summary}"

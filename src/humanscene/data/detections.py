@@ -40,14 +40,15 @@ from humanscene.scene import Scene, mask_from_rle
 
 @dataclass
 class Detection:
-    """One detected element: category (``"person"`` for people), box, mask and,
-    for people found by BlazePose (:mod:`humanscene.data.detect`), its 33
-    keypoints."""
+    """One detected element: category (``"person"`` for people), box, mask,
+    for people found by BlazePose (:mod:`humanscene.data.detect`) its 33
+    keypoints, and a detector's score."""
 
     category: str
     box2d: Tensor  # (4,)
     mask: Tensor | None = None  # (H, W) bool
     keypoints: Tensor | None = None  # (33, 3) pixels and visibility
+    score: float | None = None
 
 
 @dataclass
