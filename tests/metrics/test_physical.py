@@ -57,6 +57,23 @@ def test_contact_strict_and_tolerant(standing):
     assert float(contact(sunk, floor)) == 1.0
 
 
+def test_a_vertex_on_a_surface_scores_as_posa_does():
+    """POSA's eval_physical_metric: contact needs a vertex inside (< 0);
+    non-collision is 1 unless one is, else the share outside (> 0)."""
+    on_floor = torch.tensor([[0.0, 0, 0], [0, 0, 1]], dtype=torch.float64)
+    floor = CollisionScene()
+    assert float(contact(on_floor, floor)) == 0.0
+    assert float(non_collision(on_floor, floor)) == 1.0
+    assert float(contact_tolerant(on_floor, floor)) == 1.0
+    sunk = on_floor - torch.tensor([0, 0, 0.5], dtype=torch.float64)
+    assert float(contact(sunk, floor)) == 1.0
+    assert float(non_collision(sunk, floor)) == 0.5
+    on_and_in = torch.tensor(
+        [[0.0, 0, 0], [0, 0, 1], [0, 0, -0.1]], dtype=torch.float64
+    )
+    assert float(non_collision(on_and_in, floor)) == pytest.approx(1 / 3)
+
+
 def test_penetration_depth_hand_computed(standing):
     sunk = standing - torch.tensor(
         [0, 0, 0.031], dtype=torch.float64

@@ -87,27 +87,37 @@ def _distances(vertices: Tensor, scene: CollisionScene) -> Tensor:
 
 
 def non_collision(vertices: Tensor, scene: CollisionScene) -> Tensor:
-    """Fraction of body vertices outside everything (distance > 0), per body.
+    """PSI's non-collision per body, as POSA's ``eval_physical_metric``
+    scores it: 1.0 when no vertex is inside the scene (distance < 0), else
+    the fraction of vertices outside it (distance > 0).
 
     Args:
         vertices: (B, V, 3) or (V, 3) body vertices, world frame.
 
     Returns:
-        (B,) float64; 1.0 when no vertex is inside the scene.
+        (B,) float64.
     """
-    return (_distances(vertices, scene) > 0).double().mean(dim=-1)
+    distance = _distances(vertices, scene)
+    share = (distance > 0).double().mean(dim=-1)
+    return torch.where((distance < 0).any(dim=-1), share, torch.ones_like(share))
 
 
-def contact(vertices: Tensor, scene: CollisionScene, tolerance: float = 0.0) -> Tensor:
-    """1 where any vertex touches the scene (distance <= tolerance), per body.
+def contact(
+    vertices: Tensor, scene: CollisionScene, tolerance: float | None = None
+) -> Tensor:
+    """1 where a body touches the scene, per body.
 
-    ``tolerance=0`` is PSI's strict contact;
-    ``constants.CONTACT_TOLERANCE_M`` (2 cm) the tolerant variant.
+    Without ``tolerance``, PSI's and POSA's strict contact: some vertex inside
+    (distance < 0), so a body resting exactly on a surface is not in contact.
+    With it, some vertex within ``tolerance`` (distance <= tolerance;
+    ``constants.CONTACT_TOLERANCE_M``, 2 cm, for the tolerant variant).
 
     Returns:
         (B,) float64 of 0 or 1.
     """
-    return (_distances(vertices, scene) <= tolerance).any(dim=-1).double()
+    distance = _distances(vertices, scene)
+    touching = distance < 0 if tolerance is None else distance <= tolerance
+    return touching.any(dim=-1).double()
 
 
 def contact_tolerant(vertices: Tensor, scene: CollisionScene) -> Tensor:
