@@ -56,7 +56,8 @@ class ObjectNetConfig:
     by default (``box_info``, ``floor_info``; False for the paper's)."""
 
     backbone: str = "resnet34"
-    """Image trunk: "resnet34" (paper) or "resnet18" (light)."""
+    """Image trunk: "resnet34" (paper), "resnet18" (light) or
+    "efficientnet_lite0" (ImageNet-pretrained, photo)."""
     crop_size: int = 256
     """Side of the square object crops, pixels (paper 256)."""
     mask: bool = False
@@ -143,6 +144,9 @@ class NetworkTrainConfig(TrainConfig):
     """Training boxes move by up to this share of their size."""
     precision: str = "bf16-mixed"
     """Lightning precision: "bf16-mixed" (fast on CPUs with AMX and on GPUs) or "32"."""
+    photometric: bool = False
+    """Change each training image's exposure, contrast, colour, noise, blur and
+    JPEG quality at random (:mod:`humanscene.data.augment`)."""
 
 
 @dataclass
@@ -164,6 +168,10 @@ class ObjectTrainConfig(NetworkTrainConfig):
     """Weight of the centroid terms (distance bin + residual, 2D offset)."""
     residual_ratio: float = 10.0
     """Factor on the bin-residual terms (Total3D's cls_reg_ratio)."""
+    box_mask_share: float = 0.0
+    """Share of training objects whose occlusion mask is their filled 2D box
+    minus the person, as at inference when the detector gives boxes only
+    (NanoDet); the rest keep the true amodal mask minus the person."""
 
 
 @dataclass
@@ -258,9 +266,6 @@ class HumanTrainConfig(NetworkTrainConfig):
     """... and this share of the others' landmarks are dropped one by one."""
     mask_dropout: float = 0.2
     """With ``model.mask_input``, this share of training people get no mask."""
-    photometric: bool = False
-    """Change each training image's exposure, contrast, colour, noise, blur and
-    JPEG quality at random (:mod:`humanscene.data.augment`)."""
 
 
 LIGHT = [
@@ -278,14 +283,17 @@ PRESETS = {
         ("human", "model.crop_size=160"),
         ("human", "model.pose_input=true"),
         ("human", "model.mask_input=true"),
-        ("human", "photometric=true"),
+        "photometric=true",
+        ("object", "model.backbone=efficientnet_lite0"),
+        ("object", "box_mask_share=0.5"),
     ],
 }
 """Named groups of settings for ``--preset``, for ObjectNet and HumanNet alike:
 the paper's networks, lighter ones for CPUs (ResNet-18 at 128 px; HumanNet's
 object crops at 64 px), and "photo": light, with HumanNet on the pretrained
-EfficientNet-Lite0 at 160 px reading BlazePose's keypoints and mask and trained
-with photometric augmentation (the shipped HumanNet). Each config takes the
+EfficientNet-Lite0 at 160 px reading BlazePose's keypoints and mask (the
+shipped HumanNet), ObjectNet on the same trunk with half its training masks
+the detector's boxes, both with photometric augmentation. Each config takes the
 settings it has; a ``(kind, setting)`` pair applies only to configs whose class
 name holds ``kind`` (``human``: HumanTrainConfig)."""
 

@@ -63,6 +63,19 @@ def poses(k: int) -> torch.Tensor:
     return pose.expand(k, 4, 4)
 
 
+def test_a_pretrained_efficientnet_trunk_is_projected_to_total3d_width(rng):
+    net = ObjectNet(backbone="efficientnet_lite0", crop_size=64, mask=True).eval()
+    assert net.project.in_features == 1280 * 4 and net.project.out_features == 2048
+    k = 3
+    out = net(
+        torch.randn(k, 3, 64, 64, generator=rng), torch.rand(k, 1, 64, 64),
+        boxes(k, rng), torch.tensor([0, 4, 6]), torch.zeros(k, dtype=torch.long),
+        intrinsics(k), poses(k),
+    )  # fmt: skip
+    assert out.size_delta.shape == (k, 3) and torch.isfinite(out.offset).all()
+    assert isinstance(ObjectNet(backbone="resnet18").project, torch.nn.Identity)
+
+
 def test_floor_info_values():
     # bottom edge 200 px below the principal point at f = 200: 45 degrees down
     boxes = torch.tensor([[150.0, 100, 170, 320], [150.0, 20, 170, 100]])

@@ -57,6 +57,29 @@ def test_mask_switch_feeds_occlusion_masks(frames):
     assert plain.net.mask_encoder is None and masked.net.mask_encoder is not None
 
 
+def test_a_share_of_training_masks_become_the_box_minus_the_person(frames):
+    """box_mask_share=1: every mask is its (jittered) box minus the person, as
+    inference gives an object without a mask; 0: the true masks stay."""
+    from humanscene.data.crops import box_masks
+
+    batch = collate_objects([frames[i] for i in range(2)])
+    height, width = batch.occlusion.shape[-2:]
+    everything = ObjectModule(tiny("model.mask=true", "box_mask_share=1"))
+    boxes2d = everything.jittered(batch.boxes2d, batch.images)
+    masks = everything.box_occlusion(batch, boxes2d)
+    person = batch.person_masks[batch.frames]
+    assert torch.equal(masks, box_masks(boxes2d, height, width) & ~person)
+    assert person.any() and not (masks & person).any()
+    assert not torch.equal(masks, batch.occlusion)
+    none = ObjectModule(tiny("model.mask=true"))
+    assert none.box_occlusion(batch, boxes2d) is batch.occlusion
+    half = ObjectModule(tiny("model.mask=true", "box_mask_share=0.5"))
+    mixed = half.box_occlusion(batch, boxes2d)
+    boxed = (mixed == masks).flatten(1).all(1)
+    true = (mixed == batch.occlusion).flatten(1).all(1)
+    assert (boxed | true).all()
+
+
 def test_gan_switch_adds_a_generator_gradient(frames):
     batch = collate_objects([frames[i] for i in range(3)])
     graphs = frame_graphs(batch.gt, batch.frames, batch.categories, batch.human)

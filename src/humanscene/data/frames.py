@@ -43,6 +43,7 @@ class ObjectBatch:
     world_from_camera: Tensor  # (K, 4, 4)
     gt: Box3D  # (K,)
     human: Box3D  # (B, 7)
+    person_masks: Tensor  # (B, H, W) bool, the visible person; (B, 0, 0) unread
 
     def to(self, device) -> ObjectBatch:
         tensors = ("images", "boxes2d", "categories", "frames", "occlusion", "K")
@@ -51,6 +52,7 @@ class ObjectBatch:
             self.world_from_camera.to(device),
             self.gt.to(device),
             self.human.to(device),
+            self.person_masks.to(device),
         )
 
 
@@ -119,8 +121,10 @@ class ObjectFrames(torch.utils.data.Dataset):
         if self.occlusion:
             visible, amodal = read_masks(folder / "masks.npz", count + 1)
             occlusion = occlusion_masks(amodal[:-1], visible[-1])
+            person_mask = visible[-1]
         else:
             occlusion = torch.zeros(count, 0, 0, dtype=torch.bool)
+            person_mask = torch.zeros(0, 0, dtype=torch.bool)
         return {
             "image": image_tensor(
                 torch.from_numpy(read_rgb(folder / "rgb.png").copy())
@@ -128,6 +132,7 @@ class ObjectFrames(torch.utils.data.Dataset):
             "boxes2d": torch.stack([o.box2d for o in scene.objects]),
             "categories": category_ids([o.category for o in scene.objects]),
             "occlusion": occlusion,
+            "person_mask": person_mask,
             "K": scene.camera.K,
             "world_from_camera": scene.camera.world_from_camera,
             "gt": Box3D.stack([o.box for o in scene.objects]),
@@ -188,6 +193,7 @@ def collate_objects(frames: list[dict]) -> ObjectBatch:
         ),
         gt=Box3D.cat([f["gt"] for f in frames]),
         human=Box3D.stack([f["human"] for f in frames]),
+        person_masks=torch.stack([f["person_mask"] for f in frames]),
     )
 
 

@@ -46,7 +46,7 @@ from humanscene.geometry.boxes2d import (
     from_principal_point,
 )
 from humanscene.geometry.transforms import floor_hits
-from humanscene.models.backbones import ResNetTrunk
+from humanscene.models.backbones import build_trunk
 from humanscene.models.object_boxes import DISTANCE_BINS, YAW_BINS, BoxParams
 from humanscene.models.relation import RelationNet
 
@@ -104,7 +104,9 @@ class ObjectNet(nn.Module):
     """3D boxes of a frame's objects from their crops.
 
     Args:
-        backbone: the image trunk, ``"resnet34"`` (paper) or ``"resnet18"``.
+        backbone: the image trunk, ``"resnet34"`` (paper), ``"resnet18"`` or
+            ``"efficientnet_lite0"`` (ImageNet-pretrained; its pooled 1280
+            channels are projected to the 2048 of ResNet's 512).
         crop_size: S, the side of the square object crops (paper 256).
         mask: encode the occlusion mask (the paper's +mask).
         relation: add RelationNet features over the frame's objects.
@@ -136,11 +138,12 @@ class ObjectNet(nn.Module):
     ) -> None:
         super().__init__()
         self.crop_size = crop_size
-        self.trunk = ResNetTrunk(backbone, backbone_weights)
-        if self.trunk.out_channels * 4 != FEATURE_DIM:
-            raise ValueError(
-                f"{backbone}: ObjectNet needs a 512-channel trunk (resnet18/34)"
-            )
+        self.trunk = build_trunk(backbone, backbone_weights)
+        pooled = self.trunk.out_channels * 4
+        # a trunk of other than 512 channels is projected to Total3D's width
+        self.project = (
+            nn.Identity() if pooled == FEATURE_DIM else nn.Linear(pooled, FEATURE_DIM)
+        )
         self.pool = (
             nn.AvgPool2d(7, stride=1) if crop_size == 256 else nn.AdaptiveAvgPool2d(2)
         )
@@ -181,7 +184,7 @@ class ObjectNet(nn.Module):
             world_from_camera: (K, 4, 4) each object's camera pose (needed with
                 ``floor_info``).
         """
-        features = self.pool(self.trunk(crops)).flatten(1)
+        features = self.project(self.pool(self.trunk(crops)).flatten(1))
         if self.mask_encoder is not None:
             if masks is None:
                 raise ValueError("this ObjectNet uses occlusion masks; pass masks")

@@ -12,11 +12,15 @@ shared recipe (:mod:`humanscene.train.recipe`).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import torch
 from torch import Tensor
 
 from humanscene.body import load_body_model
 from humanscene.config import ObjectTrainConfig
+from humanscene.data.augment import photometric
+from humanscene.data.crops import box_masks
 from humanscene.data.frames import ObjectBatch, ObjectFrames
 from humanscene.evaluate import add_object_batch, evaluate_object_net
 from humanscene.losses.object import ObjectLossTerms, object_loss_terms
@@ -63,11 +67,13 @@ class ObjectModule(AdversarialModule):
             * (terms.distance_bin + ratio * terms.distance_residual + terms.offset)
         )
 
-    def object_loss(self, batch: ObjectBatch, boxes2d: Tensor):
-        """The weighted Total3D loss for crops of ``boxes2d``; also the
-        predictions and the unweighted terms."""
+    def object_loss(self, batch: ObjectBatch, boxes2d: Tensor, occlusion=None):
+        """The weighted Total3D loss for crops of ``boxes2d`` (and occlusion
+        masks, the batch's by default); also the predictions and the
+        unweighted terms."""
+        occlusion = batch.occlusion if occlusion is None else occlusion
         crops, masks = object_net_inputs(
-            self.net, batch.images, boxes2d, batch.frames, batch.occlusion
+            self.net, batch.images, boxes2d, batch.frames, occlusion
         )
         pred = self.net(
             crops, masks, boxes2d, batch.categories, batch.frames, batch.K,
@@ -89,9 +95,25 @@ class ObjectModule(AdversarialModule):
         fake = self.frame_graphs(fake_boxes.to(torch.float32), *args)
         return real, fake
 
+    def box_occlusion(self, batch: ObjectBatch, boxes2d: Tensor) -> Tensor:
+        """The batch's occlusion masks with a ``box_mask_share`` of them made
+        the filled box minus the person (what inference uses without masks)."""
+        share = self.config.box_mask_share
+        if share <= 0 or self.net.mask_encoder is None:
+            return batch.occlusion
+        height, width = batch.occlusion.shape[-2:]
+        boxed = box_masks(boxes2d, height, width) & ~batch.person_masks[batch.frames]
+        drawn = torch.rand(len(boxes2d), generator=self.generator) < share
+        return torch.where(
+            drawn.to(boxed.device)[:, None, None], boxed, batch.occlusion
+        )
+
     def training_step(self, batch: ObjectBatch, _):
         boxes2d = self.jittered(batch.boxes2d, batch.images)
-        loss, pred, terms = self.object_loss(batch, boxes2d)
+        occlusion = self.box_occlusion(batch, boxes2d)
+        if self.config.photometric:
+            batch = replace(batch, images=photometric(batch.images, self.generator))
+        loss, pred, terms = self.object_loss(batch, boxes2d, occlusion)
         self.optimise(
             loss,
             terms,
