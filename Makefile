@@ -53,6 +53,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/discriminator.py
 	$(PY) benchmarks/object_net.py
 	$(PY) benchmarks/human_net.py
+	$(PY) benchmarks/detector.py
 	$(VENV)/bin/humanscene bench
 
 clean:

@@ -1,0 +1,60 @@
+"""The photo detector's time per image: NanoDet-m alone (letterboxed to 416 px,
+run by the TF.js graph reader in torch) and the whole search of ``reconstruct``
+without a detections file (NanoDet, then BlazePose in each person's box), on
+matplotlib's Grace Hopper photo (512 x 600) and on a 640 x 480 blank frame.
+
+    python benchmarks/detector.py [--repeats 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import torch
+from PIL import Image
+
+from humanscene.data.detect import PoseFinder, find_in_photo
+from humanscene.data.nanodet import NanoDet
+
+
+def timed(fn, repeats: int) -> tuple[float, float]:
+    """Median and spread (min-max) of ``repeats`` calls after one warm-up, ms."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(1000 * (time.perf_counter() - start))
+    return statistics.median(times), max(times) - min(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=10)
+    args = parser.parse_args()
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
+    path = Path(matplotlib.get_data_path()) / "sample_data" / "grace_hopper.jpg"
+    photos = {
+        "grace_hopper 512x600": np.asarray(Image.open(path).convert("RGB")),
+        "blank 640x480": np.zeros((480, 640, 3), np.uint8),
+    }
+    detector = NanoDet()
+    with PoseFinder() as finder:
+        for name, image in photos.items():
+            found = detector(image)
+            median, spread = timed(lambda image=image: detector(image), args.repeats)
+            print(f"NanoDet        {name:22s} {median:7.1f} ms (spread {spread:.1f})"
+                  f"  {len(found)} found")  # fmt: skip
+            median, spread = timed(
+                lambda image=image: find_in_photo(image, finder=finder), args.repeats
+            )
+            print(f"find_in_photo  {name:22s} {median:7.1f} ms (spread {spread:.1f})")
+
+
+if __name__ == "__main__":
+    main()
