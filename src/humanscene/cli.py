@@ -82,6 +82,7 @@ def run_train_command(args: argparse.Namespace) -> int:
     from humanscene.config import (
         DiscriminatorTrainConfig,
         HumanTrainConfig,
+        LayoutTrainConfig,
         ObjectTrainConfig,
         apply_overrides,
         apply_preset,
@@ -92,11 +93,12 @@ def run_train_command(args: argparse.Namespace) -> int:
         "discriminator": DiscriminatorTrainConfig,
         "object": ObjectTrainConfig,
         "human": HumanTrainConfig,
+        "layout": LayoutTrainConfig,
     }
     cls = kinds[args.module]
     config = load_config(cls, args.config) if args.config else cls()
     if args.preset:
-        if args.module == "discriminator":
+        if args.module in ("discriminator", "layout"):
             raise InputError("--preset applies to train object and train human")
         config = apply_preset(config, args.preset)
     config = apply_overrides(config, args.set)
@@ -112,6 +114,9 @@ def run_train_command(args: argparse.Namespace) -> int:
     if args.module == "object":
         from humanscene.train.object import ObjectModule as module
         from humanscene.train.object import run_train_object as run
+    elif args.module == "layout":
+        from humanscene.train.layout import LayoutModule as module
+        from humanscene.train.layout import run_train_layout as run
     else:
         from humanscene.train.human import HumanModule as module
         from humanscene.train.human import run_train_human as run
@@ -159,6 +164,15 @@ def run_eval_command(args: argparse.Namespace) -> int:
         frames = ObjectFrames(args.data, args.split, load_body_model("anny"))
         metrics = evaluate_object_net(net, frames)
         text = object_metrics_markdown(metrics)
+    elif args.module == "layout":
+        from humanscene.data.frames import LayoutFrames
+        from humanscene.evaluate import evaluate_layout_net, layout_metrics_markdown
+        from humanscene.models.checkpoints import load_layout_net
+
+        metrics = evaluate_layout_net(
+            load_layout_net(args.ckpt), LayoutFrames(args.data, args.split)
+        )
+        text = layout_metrics_markdown(metrics)
     else:
         net = load_human_net(args.ckpt)
         body = body_model_for(net.config)
@@ -370,7 +384,7 @@ def build_parser() -> argparse.ArgumentParser:
     synth.set_defaults(handler=run_synth_command)
 
     train = commands.add_parser("train", help="train a module")
-    train.add_argument("module", choices=["discriminator", "object", "human"])
+    train.add_argument("module", choices=["discriminator", "object", "human", "layout"])
     train.add_argument("--data", required=True, help="dataset folder")
     train.add_argument("--out", required=True, help="run folder")
     train.add_argument("--config", help="a config.json to start from")
@@ -391,14 +405,16 @@ def build_parser() -> argparse.ArgumentParser:
         "eval", help="evaluate the whole reconstruction (or one module) on a split"
     )
     evaluate.add_argument(
-        "module", nargs="?", default="scene", choices=["scene", "object", "human"],
+        "module", nargs="?", default="scene",
+        choices=["scene", "object", "human", "layout"],
         help="scene (default): the Reconstructor, objects and human together",
     )  # fmt: skip
     evaluate.add_argument("--data", required=True, help="dataset folder or PROX root")
     evaluate.add_argument("--split", default="test")
     evaluate.add_argument(
         "--ckpt",
-        help="object|human: RUN/objectnet.pt or RUN/humannet.pt (default: shipped)",
+        help="object|human|layout: RUN/objectnet.pt, humannet.pt or layoutnet.pt "
+        "(default: shipped)",
     )
     evaluate.add_argument("--object-ckpt", help="scene: ObjectNet (default: shipped)")
     evaluate.add_argument("--human-ckpt", help="scene: HumanNet (default: shipped)")

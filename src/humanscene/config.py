@@ -268,6 +268,37 @@ class HumanTrainConfig(NetworkTrainConfig):
     """With ``model.mask_input``, this share of training people get no mask."""
 
 
+@dataclass
+class LayoutNetConfig:
+    """LayoutNet (docs/spec.md §10): the camera's pitch, roll and height and
+    the room's layout box from the whole image."""
+
+    backbone: str = "efficientnet_lite0"
+    """Image trunk (ImageNet-pretrained EfficientNet-Lite0, or a ResNet)."""
+    hidden: int = 256
+    """Width of the head."""
+    dropout: float = 0.2
+    """Dropout in the head."""
+
+
+@dataclass
+class LayoutTrainConfig(NetworkTrainConfig):
+    """LayoutNet training (``humanscene train layout``) on the synthetic
+    rooms' true cameras and walls."""
+
+    model: LayoutNetConfig = field(default_factory=LayoutNetConfig)
+    epochs: int = 8
+    lr: float = 3e-4
+    schedule: str = "cosine"
+    photometric: bool = True
+    lambda_up: float = 5.0
+    """Weight of the up-vector term (the camera's pitch and roll)."""
+    lambda_height: float = 1.0
+    """Weight of the camera-height term (metres)."""
+    lambda_layout: float = 1.0
+    """Weight of the layout box terms (centre, log size, yaw code)."""
+
+
 LIGHT = [
     "model.backbone=resnet18",
     "model.crop_size=128",

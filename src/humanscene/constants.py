@@ -79,6 +79,7 @@ CONTACT_TOLERANCE_M = 0.02
 # Scene validation tolerances.
 ROTATION_ATOL = 1e-3  # max |R^T R - I| and |det R - 1| for a valid rotation
 BOX2D_SLACK_PX = 1.0  # how far an image box may stick out of the image
+WALL_HEIGHT = 2.6  # metres, the synthetic rooms' walls (their layout boxes' height)
 MIN_BOX_PX = 2.0  # the least width and height of a detection inside the image
 
 # Object categories and their size priors: mean full extents (width along the

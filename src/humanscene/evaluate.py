@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch import Tensor
 from tqdm import tqdm
 
 from humanscene.constants import OBJECT_CATEGORIES
@@ -31,6 +32,7 @@ from humanscene.data.detections import Detections
 from humanscene.data.frames import (
     HumanBatch,
     HumanFrames,
+    LayoutFrames,
     ObjectBatch,
     ObjectFrames,
     frame_loader,
@@ -41,6 +43,7 @@ from humanscene.errors import InputError
 from humanscene.export import png_bytes
 from humanscene.files import write_atomic
 from humanscene.geometry.boxes import Box3D
+from humanscene.geometry.iou import iou_3d
 from humanscene.infer import Reconstructor
 from humanscene.metrics.evaluator import Evaluator
 from humanscene.metrics.plots import evaluation_plots
@@ -51,6 +54,12 @@ from humanscene.models.human_net import (
     camera_frame_body,
     human_net_inputs,
     params_in_camera,
+)
+from humanscene.models.layout_net import (
+    LayoutNet,
+    LayoutParams,
+    layout_inputs,
+    true_layout,
 )
 from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
@@ -152,6 +161,57 @@ def evaluate_human_net(net: HumanNet, body, frames: HumanFrames, batch: int = 16
         scenes = frames.scenes[i * batch : (i + 1) * batch]
         add_person_batch(evaluator, net, body, b, scenes)
     return evaluator.summary()
+
+
+def layout_errors(pred: LayoutParams, true: LayoutParams) -> dict[str, Tensor]:
+    """Per image (B,): pitch, roll and up-direction errors (degrees), the
+    camera height's error (m) and the layout boxes' 3D IoU, each in its own
+    level frame (so the IoU leaves pitch and roll out, as they are reported
+    apart)."""
+    pitch, roll = pred.pitch_roll()
+    true_pitch, true_roll = true.pitch_roll()
+    cosine = (pred.up * true.up).sum(1).clamp(-1, 1)
+    return {
+        "pitch_error": torch.rad2deg((pitch - true_pitch).abs()),
+        "roll_error": torch.rad2deg((roll - true_roll).abs()),
+        "up_error": torch.rad2deg(torch.acos(cosine)),
+        "height_error": (pred.height - true.height).abs(),
+        "layout_iou": iou_3d(
+            pred.box().to(torch.float64), true.box().to(torch.float64)
+        ),
+    }
+
+
+def evaluate_layout_net(net: LayoutNet, frames: LayoutFrames, batch: int = 16) -> dict:
+    """LayoutNet over a split: the mean and median of each of
+    :func:`layout_errors` over its frames."""
+    net.eval()
+    errors: dict[str, list] = {}
+    for b in frame_loader(frames, batch):
+        with torch.no_grad():
+            pred = net(*layout_inputs(b.images, b.K))
+        for name, value in layout_errors(
+            pred, true_layout(b.world_from_camera, b.rooms)
+        ).items():
+            errors.setdefault(name, []).append(value.float())
+    out: dict = {"frames": len(frames)}
+    for name, values in errors.items():
+        value = torch.cat(values)
+        out[name] = float(value.mean())
+        out[f"{name}_median"] = float(value.median())
+    return out
+
+
+def layout_metrics_markdown(metrics: dict) -> str:
+    """One LayoutNet's evaluation as a table: means (medians)."""
+    names = ("pitch_error", "roll_error", "up_error", "height_error", "layout_iou")
+    header = ("pitch (°)", "roll (°)", "up (°)", "height (m)", "layout IoU3D")
+    cells = [f"{metrics[n]:.3f} ({metrics[n + '_median']:.3f})" for n in names]
+    return (
+        f"| frames | {' | '.join(header)} |\n|{'---|' * (len(names) + 1)}\n"
+        f"| {metrics['frames']} | {' | '.join(cells)} |\n"
+        "\nMeans, medians in brackets.\n"
+    )
 
 
 # ---------------------------------------------------------------- whole scenes

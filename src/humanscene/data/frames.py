@@ -5,18 +5,20 @@ and their loaders (for training and for evaluating one network).
 categories, occlusion masks, camera and true 3D boxes, and its person's
 true contact-segment boxes (for the graph discriminator); :class:`HumanFrames`
 adds the person's box, body, interaction kind and what BlazePose saw of them
-(``blazepose.npz``; zeros where a frame has none).
+(``blazepose.npz``; zeros where a frame has none); :class:`LayoutFrames`
+gives the whole image, the camera and the room's size.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
 import torch
 from torch import Tensor
 
 from humanscene.body.segments import person_segment_boxes
-from humanscene.constants import interaction_kind
+from humanscene.constants import WALL_HEIGHT, interaction_kind
 from humanscene.data.crops import image_tensor, occlusion_masks
 from humanscene.data.detect import estimate_tensors
 from humanscene.data.detections import category_ids
@@ -214,12 +216,66 @@ def collate_people(frames: list[dict]) -> HumanBatch:
     )
 
 
+@dataclass
+class LayoutBatch:
+    """B whole frames with their cameras and rooms, for LayoutNet."""
+
+    images: Tensor  # (B, 3, H, W) in [0, 1]
+    K: Tensor  # (B, 3, 3)
+    world_from_camera: Tensor  # (B, 4, 4)
+    rooms: Tensor  # (B, 3) width, depth, height of the room (centred, axis-aligned)
+
+    def to(self, device) -> LayoutBatch:
+        return LayoutBatch(*(getattr(self, f).to(device) for f in vars(self)))
+
+
+class LayoutFrames(torch.utils.data.Dataset):
+    """A split's frames as LayoutNet inputs: the image, the camera and the
+    room's size (``room.json`` beside the frames; walls ``WALL_HEIGHT`` high).
+    ``body`` and ``segment_method`` are taken for the training recipe's sake."""
+
+    def __init__(self, root, split: str, body=None, segment_method=None) -> None:
+        self.data = SynthDataset(root, split)
+        self.scenes = [self.data.scene(i) for i in range(len(self.data))]
+        self.rooms = []
+        for folder in self.data.frames:
+            path = folder.parent / "room.json"
+            try:
+                room = json.loads(path.read_text())
+                self.rooms.append([room["width"], room["depth"], WALL_HEIGHT])
+            except (OSError, ValueError, KeyError, TypeError) as error:
+                raise InputError(f"{path}: no readable room size ({error})") from None
+
+    def __len__(self) -> int:
+        return len(self.scenes)
+
+    def __getitem__(self, i: int) -> dict:
+        folder, camera = self.data.frames[i], self.scenes[i].camera
+        image = torch.from_numpy(read_rgb(folder / "rgb.png").copy())
+        return {
+            "image": image_tensor(image),
+            "K": camera.K,
+            "world_from_camera": camera.world_from_camera,
+            "room": torch.tensor(self.rooms[i], dtype=torch.float32),
+        }
+
+
+def collate_layout(frames: list[dict]) -> LayoutBatch:
+    """A :class:`LayoutBatch` of :class:`LayoutFrames` items."""
+    return LayoutBatch(
+        *(torch.stack([f[k] for f in frames]) for k in ("image", "K",
+          "world_from_camera", "room"))
+    )  # fmt: skip
+
+
 def frame_loader(
     frames: ObjectFrames, batch: int, shuffle: bool = False, seed: int = 0
 ) -> torch.utils.data.DataLoader:
-    """Batches of :class:`ObjectFrames` or :class:`HumanFrames` (collated to
-    their batch type) in a seeded order."""
+    """Batches of :class:`ObjectFrames`, :class:`HumanFrames` or
+    :class:`LayoutFrames` (collated to their batch type) in a seeded order."""
     collate = collate_people if isinstance(frames, HumanFrames) else collate_objects
+    if isinstance(frames, LayoutFrames):
+        collate = collate_layout
     return torch.utils.data.DataLoader(
         frames, batch_size=batch, shuffle=shuffle, collate_fn=collate,
         generator=torch.Generator().manual_seed(seed),

@@ -12,12 +12,25 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from humanscene.config import HumanNetConfig, ObjectNetConfig, saved_config, to_dict
+from humanscene.config import (
+    HumanNetConfig,
+    LayoutNetConfig,
+    ObjectNetConfig,
+    saved_config,
+    to_dict,
+)
 from humanscene.errors import InputError
 from humanscene.files import read_torch_file, write_atomic
 from humanscene.models.human_net import HumanNet, build_human_net
+from humanscene.models.layout_net import LayoutNet, build_layout_net
 from humanscene.models.object_net import ObjectNet, build_object_net
-from humanscene.weights import HUMAN_WEIGHTS, OBJECT_WEIGHTS, load_compact, shipped
+from humanscene.weights import (
+    HUMAN_WEIGHTS,
+    LAYOUT_WEIGHTS,
+    OBJECT_WEIGHTS,
+    load_compact,
+    shipped,
+)
 
 
 def save_network(net: nn.Module, config, path: str | Path) -> Path:
@@ -62,3 +75,9 @@ def load_human_net(path: str | Path | None = None) -> HumanNet:
     """A HumanNet saved with its config; the shipped weights when ``path`` is None."""
     path = shipped(HUMAN_WEIGHTS) if path is None else path
     return load_network(path, HumanNetConfig, build_human_net, "HumanNet")
+
+
+def load_layout_net(path: str | Path | None = None) -> LayoutNet:
+    """A LayoutNet saved with its config; the shipped weights when ``path`` is None."""
+    path = shipped(LAYOUT_WEIGHTS) if path is None else path
+    return load_network(path, LayoutNetConfig, build_layout_net, "LayoutNet")

@@ -28,12 +28,12 @@ import numpy as np
 import shapely
 import torch
 
+from humanscene.constants import WALL_HEIGHT
 from humanscene.furniture import make_furniture
 from humanscene.geometry.boxes import Box3D
 from humanscene.scene import Camera
 from humanscene.synth.furniture import Placed
 
-WALL_HEIGHT = 2.6
 WALL_THICKNESS = 0.1
 PROX_FOCAL_PX = 1060.5
 PROX_WIDTH_PX = 1920

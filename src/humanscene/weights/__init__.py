@@ -30,6 +30,7 @@ from humanscene.files import write_atomic
 FOLDER = Path(__file__).parent
 OBJECT_WEIGHTS = FOLDER / "objectnet.safetensors"
 HUMAN_WEIGHTS = FOLDER / "humannet.safetensors"
+LAYOUT_WEIGHTS = FOLDER / "layoutnet.safetensors"
 FORMAT = "humanscene-int8-v1"
 SCALE = ".__scale"
 
