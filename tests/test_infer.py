@@ -73,6 +73,43 @@ def test_reconstruct_a_frame_and_export_it(reconstructor, frame, tmp_path, with_
     assert len(glb.geometry) == len(scene.objects) + 2  # objects, body, floor
 
 
+def test_without_a_camera_pose_layoutnet_gives_it_and_the_room(
+    reconstructor, frame, tmp_path
+):
+    """With a LayoutNet and no camera pose: the camera stands at its height
+    over the floor with its up, the scene carries its layout box (saved in
+    scene.json, drawn as floor and walls in scene.glb), the meta says so."""
+    import trimesh
+
+    from humanscene.export import export_scene
+    from humanscene.infer import Reconstructor
+    from humanscene.models.layout_net import LayoutNet
+    from humanscene.scene import Scene
+
+    torch.manual_seed(0)
+    with_layout = Reconstructor(
+        reconstructor.object_net, reconstructor.human_net, reconstructor.body,
+        "32", LayoutNet(backbone="resnet18"),
+    )  # fmt: skip
+    image, truth = frame
+    scene = with_layout(image, Detections.from_scene(truth))
+    assert scene.meta["camera_pose"].startswith("estimated by LayoutNet: pitch")
+    assert "person_floor" not in scene.meta  # the bodies had floor information
+    layout = scene.layout
+    assert layout is not None and float(layout.center[2]) == pytest.approx(
+        float(layout.size[2]) / 2
+    )
+    pose = scene.camera.world_from_camera
+    assert torch.allclose(pose[:3, :3] @ pose[:3, :3].T, torch.eye(3), atol=1e-5)
+    export_scene(scene, image, tmp_path, with_layout.body)
+    saved = Scene.load(tmp_path / "scene.json").layout
+    assert torch.allclose(saved.size, layout.size)
+    glb = trimesh.load(tmp_path / "scene.glb")
+    assert {f"wall_{k}" for k in range(4)} <= set(glb.graph.nodes)
+    with_camera = with_layout(image, Detections.from_scene(truth), truth.camera)
+    assert with_camera.layout is None
+
+
 def test_bad_image_is_named(reconstructor, frame):
     image, truth = frame
     with pytest.raises(InputError, match="uint8 RGB"):

@@ -27,9 +27,10 @@ def png_bytes(image: np.ndarray) -> bytes:
     return buffer.getvalue()
 
 
-def glb_bytes(meshes) -> bytes:
+def glb_bytes(meshes, layout=None) -> bytes:
     """A binary glTF of render meshes (their colours as vertex colours) and a
-    floor under them (z = 0)."""
+    floor under them (z = 0); with a ``layout`` box, its floor and its four
+    walls instead."""
     scene = trimesh.Scene()
     for i, mesh in enumerate(meshes):
         colour = np.append(np.clip(mesh.color, 0, 1) * 255, 255).astype(np.uint8)
@@ -42,14 +43,25 @@ def glb_bytes(meshes) -> bytes:
             ),
             node_name=f"mesh_{i}",
         )
-    points = (
-        np.concatenate([m.vertices for m in meshes]) if meshes else np.zeros((1, 3))
-    )
-    low, high = points.min(0) - FLOOR_MARGIN, points.max(0) + FLOOR_MARGIN
-    floor = np.array(
-        [[low[0], low[1], 0], [high[0], low[1], 0], [high[0], high[1], 0],
-         [low[0], high[1], 0]]
-    )  # fmt: skip
+    if layout is not None:
+        corners = layout.corners().double().numpy()  # top face, then bottom
+        top, bottom = corners[:4], corners[4:]
+        floor = bottom
+        for k in range(4):
+            wall = np.stack([bottom[k], bottom[(k + 1) % 4], top[(k + 1) % 4], top[k]])
+            scene.add_geometry(
+                trimesh.Trimesh(wall, [[0, 1, 2], [0, 2, 3]], process=False),
+                node_name=f"wall_{k}",
+            )
+    else:
+        points = (
+            np.concatenate([m.vertices for m in meshes]) if meshes else np.zeros((1, 3))
+        )
+        low, high = points.min(0) - FLOOR_MARGIN, points.max(0) + FLOOR_MARGIN
+        floor = np.array(
+            [[low[0], low[1], 0], [high[0], low[1], 0], [high[0], high[1], 0],
+             [low[0], high[1], 0]]
+        )  # fmt: skip
     scene.add_geometry(
         trimesh.Trimesh(floor, [[0, 1, 2], [0, 2, 3]], process=False),
         node_name="floor",
@@ -68,7 +80,7 @@ def export_scene(
     out = Path(out)
     meshes = scene_meshes(scene, body)
     files = {
-        "scene.glb": glb_bytes(meshes),
+        "scene.glb": glb_bytes(meshes, scene.layout),
         "views.png": png_bytes(top_side_views(scene, meshes)),
     }
     if image is not None:

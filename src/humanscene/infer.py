@@ -32,7 +32,11 @@ from humanscene.errors import InputError
 from humanscene.furniture import template_furniture
 from humanscene.geometry.boxes2d import box_size
 from humanscene.metrics.consistency import keypoint_error, mask_iou
-from humanscene.models.checkpoints import load_human_net, load_object_net
+from humanscene.models.checkpoints import (
+    load_human_net,
+    load_layout_net,
+    load_object_net,
+)
 from humanscene.models.human_net import (
     CAMERA_FROM_BODY,
     HumanNet,
@@ -41,10 +45,16 @@ from humanscene.models.human_net import (
     human_net_inputs,
     pose_in_world,
 )
+from humanscene.models.layout_net import (
+    LayoutNet,
+    camera_pose_from_layout,
+    layout_inputs,
+)
 from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
 from humanscene.render.renderer import Renderer, RenderMesh, View
 from humanscene.scene import Camera, Human, Scene, SceneObject, check_intrinsics
+from humanscene.weights import LAYOUT_WEIGHTS
 
 DEFAULT_CAMERA_HEIGHT = 1.5  # metres, when neither camera nor person tells
 
@@ -60,16 +70,8 @@ def camera_pose_from_body(vertices_cam: Tensor, up_cam: Tensor) -> Tensor:
     camera's heading along world +y, and the floor (z = 0) under the lowest
     body vertex."""
     z = torch.nn.functional.normalize(up_cam, dim=0)
-    forward = torch.tensor([0.0, 0.0, 1.0]) - z * z[2]
-    if forward.norm() < 1e-3:  # looking straight down: any heading
-        forward = torch.tensor([0.0, -1.0, 0.0]) - z * -z[1]
-    y = torch.nn.functional.normalize(forward, dim=0)
-    x = torch.linalg.cross(y, z)
-    camera_from_world = torch.stack([x, y, z], dim=1)  # columns: world axes
-    out = torch.eye(4)
-    out[:3, :3] = camera_from_world.T
-    out[2, 3] = -float((vertices_cam @ z).min())
-    return out
+    height = -(vertices_cam @ z).min()
+    return camera_pose_from_layout(z[None], height[None])[0]
 
 
 class Reconstructor:
@@ -80,6 +82,8 @@ class Reconstructor:
             ``load_human_net``).
         body: the body model HumanNet was trained with.
         precision: ``"bf16"`` (autocast) or ``"32"``.
+        layout_net: optional LayoutNet (``load_layout_net``): without a camera
+            pose, it gives the pose and the room's layout box.
     """
 
     def __init__(
@@ -88,6 +92,7 @@ class Reconstructor:
         human_net: HumanNet,
         body: BodyModel,
         precision: str = "bf16",
+        layout_net: LayoutNet | None = None,
     ) -> None:
         if precision not in ("bf16", "32"):
             raise InputError(f"precision must be 'bf16' or '32'; got {precision!r}")
@@ -96,6 +101,7 @@ class Reconstructor:
         self.human_net = human_net.eval().to(memory_format=channels_last)
         self.body = body
         self.precision = precision
+        self.layout_net = None if layout_net is None else layout_net.eval()
         self._pose_finder = None
         self._renderer = None
 
@@ -105,12 +111,17 @@ class Reconstructor:
         object_ckpt: str | Path | None = None,
         human_ckpt: str | Path | None = None,
         precision="bf16",
+        layout_ckpt: str | Path | None = None,
     ) -> Reconstructor:
         """A Reconstructor from ``objectnet.pt`` and ``humannet.pt`` files (or
-        packed ``.safetensors``); the shipped weights where one is None."""
+        packed ``.safetensors``); the shipped weights where one is None. The
+        LayoutNet of ``layout_ckpt``, else the shipped one where there is one."""
         human = load_human_net(human_ckpt)
+        layout = None
+        if layout_ckpt is not None or LAYOUT_WEIGHTS.is_file():
+            layout = load_layout_net(layout_ckpt)
         return cls(load_object_net(object_ckpt), human, body_model_for(human.config),
-                   precision)  # fmt: skip
+                   precision, layout)  # fmt: skip
 
     def _autocast(self):
         return torch.autocast("cpu", torch.bfloat16, enabled=self.precision == "bf16")
@@ -205,9 +216,13 @@ class Reconstructor:
         boxes2d = (
             torch.stack([o.box2d for o in objects]) if objects else torch.zeros(0, 4)
         )
-        world_from_camera = None
+        world_from_camera, layout = None, None
         if camera is not None:
             world_from_camera = camera.world_from_camera.float()
+        elif self.layout_net is not None:
+            t0 = time.perf_counter()
+            world_from_camera, layout = self._layout(images, K, meta)
+            stages["layout"] = time.perf_counter() - t0
         humans, people_cam, seen = [], None, []
         if people:
             t0 = time.perf_counter()
@@ -274,7 +289,21 @@ class Reconstructor:
             stages["objects"] = time.perf_counter() - t0
         stages["total"] = time.perf_counter() - start
         meta["seconds"] = {k: round(v, 4) for k, v in stages.items()}
-        return Scene(out_camera, scene_objects, humans, meta=meta)
+        return Scene(out_camera, scene_objects, humans, meta=meta, layout=layout)
+
+    def _layout(self, images, K, meta: dict):
+        """LayoutNet's camera pose (its level frame as the world) and the
+        room's layout box in it; what it estimated goes into ``meta``."""
+        with self._autocast():
+            pred = self.layout_net(*layout_inputs(images, K[None]))
+        pitch, roll = (float(torch.rad2deg(a[0])) for a in pred.pitch_roll())
+        height = float(pred.height[0])
+        meta["camera_pose"] = (
+            f"estimated by LayoutNet: pitch {pitch:.1f} deg, roll {roll:.1f} deg, "
+            f"{height:.2f} m over the floor"
+        )
+        pose = camera_pose_from_layout(pred.up, pred.height)[0]
+        return pose, pred.box()[0]
 
     def _people(self, images, people, seen, boxes2d, K, world_from_camera):
         """HumanNet on every person at once, each against all the objects;

@@ -444,6 +444,8 @@ class Scene:
         image: optional path of the colour image (as given; relative paths are
             relative to the scene file's folder).
         meta: free JSON-able information (source, how it was made, ...).
+        layout: optional room layout: one gravity-aligned box (floor at its
+            bottom, walls its sides), world frame.
     """
 
     camera: Camera
@@ -451,6 +453,7 @@ class Scene:
     humans: list[Human] = field(default_factory=list)
     image: str | None = None
     meta: dict[str, Any] = field(default_factory=dict)
+    layout: Box3D | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.camera, Camera):
@@ -466,6 +469,11 @@ class Scene:
                     raise _prefixed(error, f"{kind}[{i}].") from None
         if not isinstance(self.meta, dict):
             raise SceneFormatError("meta must be a JSON object")
+        if self.layout is not None:
+            try:
+                self.layout = _object_box(self.layout)
+            except SceneFormatError as error:
+                raise _prefixed(error, "layout.") from None
 
     def object_boxes(self) -> Box3D:
         """All object boxes as one Box3D of batch shape (N,)."""
@@ -488,6 +496,8 @@ class Scene:
             out["image"] = self.image
         if self.meta:
             out["meta"] = self.meta
+        if self.layout is not None:
+            out["layout"] = _box_to_dict(self.layout)
         return out
 
     @classmethod
@@ -528,9 +538,17 @@ class Scene:
         image = data.get("image")
         if image is not None and not isinstance(image, str):
             raise SceneFormatError("image must be a path string")
+        layout = data.get("layout")
+        if layout is not None:
+            layout = Box3D(
+                _tensor(_key(layout, "center", "layout"), (3,), "layout.center"),
+                _tensor(_key(layout, "size", "layout"), (3,), "layout.size"),
+                _tensor(_key(layout, "rotation", "layout"), (3, 3), "layout.rotation"),
+            )
         return cls(
-            camera, parsed["objects"], parsed["humans"], image, data.get("meta", {})
-        )
+            camera, parsed["objects"], parsed["humans"], image, data.get("meta", {}),
+            layout,
+        )  # fmt: skip
 
     def to_json(self, indent: int | None = None) -> str:
         return json.dumps(self.to_dict(), indent=indent, allow_nan=False)

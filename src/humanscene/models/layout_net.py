@@ -136,7 +136,7 @@ def level_frame(world_from_camera: Tensor) -> Tensor:
     y = F.normalize(forward, dim=1)
     z = torch.zeros_like(y)
     z[:, 2] = 1
-    x = torch.cross(y, z, dim=1)
+    x = torch.linalg.cross(y, z, dim=1)
     out = torch.eye(4, dtype=world_from_camera.dtype).repeat(len(y), 1, 1)
     out[:, :3, :3] = torch.stack([x, y, z], dim=2)
     out[:, :2, 3] = world_from_camera[:, :2, 3]
@@ -169,13 +169,19 @@ def true_layout(world_from_camera: Tensor, rooms: Tensor) -> LayoutParams:
 
 def camera_pose_from_layout(up: Tensor, height: Tensor) -> Tensor:
     """world_from_camera (B, 4, 4) whose world is the level frame: z along
-    ``up`` (B, 3, camera frame), the heading along +y, the camera at
+    ``up`` (B, 3, camera frame), the heading along +y (the optical axis made
+    level; any heading when it looks straight down), the camera at
     ``height`` (B,) over the floor z = 0."""
     z = F.normalize(up, dim=1)
-    forward = torch.zeros_like(z)
-    forward[:, 2] = 1
-    y = F.normalize(forward - z * z[:, 2:], dim=1)  # the optical axis made level
-    x = torch.cross(y, z, dim=1)
+    axis = torch.zeros_like(z)
+    axis[:, 2] = 1
+    forward = axis - z * z[:, 2:]
+    down = forward.norm(dim=1, keepdim=True) < 1e-3
+    image_up = torch.zeros_like(z)
+    image_up[:, 1] = -1
+    forward = torch.where(down, image_up - z * z[:, 1:2], forward)
+    y = F.normalize(forward, dim=1)
+    x = torch.linalg.cross(y, z, dim=1)
     out = torch.eye(4, dtype=up.dtype).repeat(len(up), 1, 1)
     out[:, :3, :3] = torch.stack([x, y, z], dim=1)  # rows: the world's axes
     out[:, 2, 3] = height
