@@ -270,7 +270,7 @@ class HumanTrainConfig(NetworkTrainConfig):
 
 @dataclass
 class LayoutNetConfig:
-    """LayoutNet (docs/spec.md §10): the camera's pitch, roll and height and
+    """LayoutNet (docs/spec.md §12): the camera's pitch, roll and height and
     the room's layout box from the whole image."""
 
     backbone: str = "efficientnet_lite0"
