@@ -66,7 +66,7 @@ def run_synth_command(args: argparse.Namespace) -> int:
     width, height = args.size
     config = SynthConfig(
         args.rooms, args.frames_per_room, args.seed, width, height,
-        handheld=args.handheld, keypoints=not args.no_keypoints,
+        handheld=args.handheld, keypoints=not args.no_keypoints, people=args.people,
     )  # fmt: skip
     summary = run_synth(args.out, config, parse_shard(args.shard), args.overwrite)
     rejected = sum(summary["rejections"].values())
@@ -367,6 +367,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--handheld", type=float, default=0.5, metavar="SHARE",
         help="share of frames taken by a handheld camera, the rest by the "
         "room's static one (default 0.5)",
+    )  # fmt: skip
+    synth.add_argument(
+        "--people", type=int, default=1, metavar="N",
+        help="most people per frame: each frame holds 1..N (default 1)",
     )  # fmt: skip
     synth.add_argument(
         "--no-keypoints", action="store_true",

@@ -32,7 +32,7 @@ def test_the_true_body_agrees_with_blazepose_on_a_render(synth_root, anny_body):
     data = SynthDataset(synth_root, "all")
     for index in range(len(data)):
         folder, scene = data.frames[index], data.scene(index)
-        seen = read_blazepose(folder / "blazepose.npz")
+        (seen,) = read_blazepose(folder / "blazepose.npz")
         if seen is None:
             continue
         human = scene.humans[0]

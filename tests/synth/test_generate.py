@@ -185,3 +185,50 @@ def test_outfits_carry_patterns_the_renderer_draws():
     for outfit in outfits:
         assert all(name in PATTERNS for name, _ in outfit.patterns.values())
         assert set(outfit.colors) == {"skin", "hair", "torso", "legs", "feet"}
+
+
+def test_several_people_in_a_frame_stand_apart_and_read_back(tmp_path, body):
+    """With people=3, frames hold 1-3 people, each in the masks (after the
+    objects), in blazepose.npz and in HumanFrames as an item of its own; no
+    two come nearer than the gap; the objects' occlusion masks leave out all."""
+    from humanscene.data.frames import HumanFrames, ObjectFrames
+    from humanscene.data.synth import read_blazepose, read_masks
+    from humanscene.synth.people import PERSON_GAP
+
+    config = SynthConfig(rooms=2, frames_per_room=4, seed=3, width=192, height=108,
+                         people=3)  # fmt: skip
+    run_synth(tmp_path, config, progress=False)
+    data = SynthDataset(tmp_path, "all")
+    counts = []
+    for i, folder in enumerate(data.frames):
+        scene = data.scene(i)
+        count = len(scene.humans)
+        counts.append(count)
+        names = list(np.load(folder / "masks.npz")["names"])
+        assert names[len(scene.objects) :] == ["person"] * count
+        assert len(read_blazepose(folder / "blazepose.npz")) == count
+        bodies = [posed(body, h) for h in scene.humans]
+        for a in range(count):
+            for b in range(a):
+                gap = torch.cdist(bodies[a].float(), bodies[b].float()).min()
+                assert gap >= PERSON_GAP - 1e-3
+    assert max(counts) >= 2 and min(counts) >= 1
+    objects, people = (
+        ObjectFrames(tmp_path, "all", body),
+        HumanFrames(tmp_path, "all", body),
+    )
+    assert len(people) == sum(len(s.humans) for s in objects.scenes)
+    first = people.people.index(1)  # a second person: their own box and body
+    assert torch.equal(
+        people[first]["person_box"], people.scenes[first].humans[1].box2d
+    )
+    crowded = max(range(len(objects)), key=lambda k: len(objects.scenes[k].humans))
+    item = objects[crowded]
+    folder = objects.data.frames[objects.indices[crowded]]
+    scene = objects.scenes[crowded]
+    visible, _ = read_masks(
+        folder / "masks.npz", len(scene.objects) + len(scene.humans)
+    )
+    everyone = visible[len(scene.objects) :].any(0)
+    assert torch.equal(item["person_mask"], everyone)
+    assert not (item["occlusion"] & everyone).any()

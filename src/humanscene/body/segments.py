@@ -54,13 +54,16 @@ def segment_boxes(
 
 
 def person_segment_boxes(
-    scenes, body, method: str = "plane", batch_size: int = 64
+    scenes, body, method: str = "plane", people=None, batch_size: int = 64
 ) -> list[Box3D]:
-    """The 7 contact-segment boxes (7,) of each scene's first person, from its
-    true body (posed in batches, no gradients)."""
+    """The 7 contact-segment boxes (7,) of a person of each scene (the first,
+    or ``people[k]`` of scene k), from their true body (posed in batches, no
+    gradients)."""
+    people = [0] * len(scenes) if people is None else people
     out = []
     for start in range(0, len(scenes), batch_size):
-        humans = [s.humans[0] for s in scenes[start : start + batch_size]]
+        chunk = range(start, min(start + batch_size, len(scenes)))
+        humans = [scenes[k].humans[people[k]] for k in chunk]
         with torch.no_grad():
             vertices = body(
                 torch.stack([h.pose for h in humans]),

@@ -109,8 +109,9 @@ class ObjectFrames(torch.utils.data.Dataset):
         self.occlusion = occlusion
         self.data = SynthDataset(root, split)
         scenes = [self.data.scene(i) for i in range(len(self.data))]
-        keep = [i for i, s in enumerate(scenes) if s.objects and len(s.humans) == 1]
+        keep = [i for i, s in enumerate(scenes) if s.objects and s.humans]
         self.indices, self.scenes = keep, [scenes[i] for i in keep]
+        self.people = [0] * len(keep)  # the person of each item (its graph's)
         self.human = person_segment_boxes(self.scenes, body, segment_method)
 
     def __len__(self) -> int:
@@ -121,9 +122,9 @@ class ObjectFrames(torch.utils.data.Dataset):
         folder = self.data.frames[self.indices[i]]
         count = len(scene.objects)
         if self.occlusion:
-            visible, amodal = read_masks(folder / "masks.npz", count + 1)
-            occlusion = occlusion_masks(amodal[:-1], visible[-1])
-            person_mask = visible[-1]
+            masks = read_masks(folder / "masks.npz", count + len(scene.humans))
+            person_mask = masks[0][count:].any(dim=0)  # everyone's visible mask
+            occlusion = occlusion_masks(masks[1][:count], person_mask)
         else:
             occlusion = torch.zeros(count, 0, 0, dtype=torch.bool)
             person_mask = torch.zeros(0, 0, dtype=torch.bool)
@@ -148,6 +149,21 @@ class HumanFrames(ObjectFrames):
 
     def __init__(self, root, split: str, body, segment_method: str = "plane") -> None:
         super().__init__(root, split, body, segment_method, occlusion=False)
+        # one item per person: a frame's lists repeat for its second person on
+        pairs = [
+            (i, p) for i, s in enumerate(self.scenes) for p in range(len(s.humans))
+        ]
+        extra = [(i, p) for i, p in pairs if p > 0]
+        if extra:
+            more = person_segment_boxes(
+                [self.scenes[i] for i, _ in extra], body, segment_method,
+                [p for _, p in extra],
+            )  # fmt: skip
+            boxes = dict(zip(extra, more, strict=True))
+            self.human = [self.human[i] if p == 0 else boxes[i, p] for i, p in pairs]
+            self.indices = [self.indices[i] for i, _ in pairs]
+            self.scenes = [self.scenes[i] for i, _ in pairs]
+            self.people = [p for _, p in pairs]
         self.root = root
         self.without_blazepose = sum(
             not (self.data.frames[k] / "blazepose.npz").exists() for k in self.indices
@@ -164,7 +180,7 @@ class HumanFrames(ObjectFrames):
 
     def __getitem__(self, i: int) -> dict:
         item = super().__getitem__(i)
-        person = self.scenes[i].humans[0]
+        person = self.scenes[i].humans[self.people[i]]
         item.update(
             person_box=person.box2d,
             pose=person.pose,
@@ -173,7 +189,7 @@ class HumanFrames(ObjectFrames):
             kind=interaction_kind(person.interaction),
         )
         path = self.data.frames[self.indices[i]] / "blazepose.npz"
-        seen = read_blazepose(path) if path.exists() else None
+        seen = read_blazepose(path)[self.people[i]] if path.exists() else None
         tensors = estimate_tensors([seen], *item["image"].shape[-2:])
         item.update({name: value[0] for name, value in tensors.items()})
         return item

@@ -56,27 +56,30 @@ def read_masks(path: Path, count: int) -> tuple[Tensor, Tensor]:
     if visible.shape != amodal.shape or len(visible) != count:
         raise InputError(
             f"{path}: expected {count} visible and amodal masks (objects, then the "
-            f"person); got {visible.shape} and {amodal.shape}"
+            f"people); got {visible.shape} and {amodal.shape}"
         )
     return torch.from_numpy(visible.astype(bool)), torch.from_numpy(amodal.astype(bool))
 
 
-def blazepose_arrays(estimate: PoseEstimate | None, shape: tuple[int, int]) -> dict:
-    """``blazepose.npz``'s arrays: ``found``, ``keypoints`` and ``world``
-    (33, 3), ``mask`` (H, W) bool, of an estimate (zeros and ``found`` False
-    for None)."""
-    tensors = estimate_tensors([estimate], *shape)
+def blazepose_arrays(
+    estimates: list[PoseEstimate | None], shape: tuple[int, int]
+) -> dict:
+    """``blazepose.npz``'s arrays for a frame's P people: ``found`` (P,),
+    ``keypoints`` and ``world`` (P, 33, 3), ``mask`` (P, H, W) bool (zeros and
+    ``found`` False where BlazePose found nobody)."""
+    tensors = estimate_tensors(estimates, *shape)
     return {
-        "found": np.array(estimate is not None),
-        "keypoints": tensors["keypoints"][0].numpy(),
-        "world": tensors["world"][0].numpy(),
-        "mask": tensors["masks"][0].numpy(),
+        "found": np.array([e is not None for e in estimates]),
+        "keypoints": tensors["keypoints"].numpy(),
+        "world": tensors["world"].numpy(),
+        "mask": tensors["masks"].numpy(),
     }
 
 
-def read_blazepose(path: Path) -> PoseEstimate | None:
+def read_blazepose(path: Path) -> list[PoseEstimate | None]:
     """A frame's ``blazepose.npz`` (written by ``humanscene synth``): what
-    BlazePose saw of its person, None where it found nobody."""
+    BlazePose saw of each of its people, None where it found nobody. Files
+    of one person without the leading axis (an earlier layout) are read too."""
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = [data[k] for k in ("found", "keypoints", "world", "mask")]
@@ -88,16 +91,24 @@ def read_blazepose(path: Path) -> PoseEstimate | None:
     except (KeyError, ValueError, OSError, zipfile.BadZipFile) as error:
         raise InputError(f"{path}: not a blazepose.npz file ({error})") from None
     found, keypoints, world, mask = arrays
-    shape = (BLAZEPOSE_LANDMARKS, 3)
-    if keypoints.shape != shape or world.shape != shape or mask.ndim != 2:
-        raise InputError(f"{path}: expected (33, 3) keypoints and world, (H, W) mask")
-    if not found:
-        return None
-    return PoseEstimate(
-        torch.from_numpy(keypoints.astype(np.float32)),
-        torch.from_numpy(world.astype(np.float32)),
-        torch.from_numpy(mask.astype(bool)),
-    )
+    if found.ndim == 0:  # one person, no leading axis
+        found, keypoints, world, mask = (a[None] for a in arrays)
+    count = len(found)
+    shape = (count, BLAZEPOSE_LANDMARKS, 3)
+    if keypoints.shape != shape or world.shape != shape or mask.shape[:1] != (count,):
+        raise InputError(
+            f"{path}: expected (P, 33, 3) keypoints and world, (P, H, W) masks"
+        )
+    return [
+        PoseEstimate(
+            torch.from_numpy(keypoints[p].astype(np.float32)),
+            torch.from_numpy(world[p].astype(np.float32)),
+            torch.from_numpy(mask[p].astype(bool)),
+        )
+        if found[p]
+        else None
+        for p in range(count)
+    ]
 
 
 class SynthDataset(torch.utils.data.Dataset):

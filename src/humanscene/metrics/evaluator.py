@@ -111,22 +111,24 @@ class Evaluator:
         self.people: list[dict] = []
         self.frames: list[dict] = []
 
-    def _camera_body(self, scene: Scene):
-        human = scene.humans[0]
-        if self.body is None or human.body_model != self.body.name:
+    def _camera_bodies(self, scene: Scene):
+        """The scene's people in the camera frame: vertices (P, V, 3), joints
+        (P, 24, 3)."""
+        names = {h.body_model for h in scene.humans}
+        if self.body is None or names != {self.body.name}:
             have = None if self.body is None else self.body.name
             raise ValueError(
-                f"the scene's body is {human.body_model}, the evaluator's {have}"
+                f"the scene's bodies are {sorted(names)}, the evaluator's {have}"
             )
+        humans = scene.humans
         with torch.no_grad():
             out = self.body(
-                human.pose[None].float(), human.shape[None].float(),
-                human.transl[None].float(),
-            )  # fmt: skip
+                torch.stack([h.pose for h in humans]).float(),
+                torch.stack([h.shape for h in humans]).float(),
+                torch.stack([h.transl for h in humans]).float(),
+            )
         pose = scene.camera.world_from_camera.float()
-        return world_to_camera(out.vertices[0], pose), world_to_camera(
-            out.joints[0], pose
-        )
+        return world_to_camera(out.vertices, pose), world_to_camera(out.joints, pose)
 
     def add(self, pred: Scene, truth: Scene, seconds: float | None = None) -> dict:
         """Add one frame; returns its own row: the means of its objects' box
@@ -145,15 +147,23 @@ class Evaluator:
                 self.add_objects(_boxes(pred), _boxes(truth), categories, truth.camera)
             )
         if pred.humans and truth.humans:
-            vertices, joints = self._camera_body(pred)
-            gt_vertices, gt_joints = self._camera_body(truth)
-            (person,) = self.add_people(
-                vertices[None], joints[None], gt_vertices[None], gt_joints[None],
-                [interaction_kind(truth.humans[0].interaction)],
-                truth.camera.world_from_camera.float()[None], [truth.objects],
-                pred.camera.world_from_camera.float()[None], [pred.objects],
+            if len(pred.humans) != len(truth.humans):
+                raise ValueError(
+                    f"{len(pred.humans)} predicted people for {len(truth.humans)} "
+                    "detections: people are matched by detection, one to one"
+                )
+            vertices, joints = self._camera_bodies(pred)
+            gt_vertices, gt_joints = self._camera_bodies(truth)
+            count = len(truth.humans)
+            people = self.add_people(
+                vertices, joints, gt_vertices, gt_joints,
+                [interaction_kind(h.interaction) for h in truth.humans],
+                truth.camera.world_from_camera.float().expand(count, 4, 4),
+                [truth.objects] * count,
+                pred.camera.world_from_camera.float().expand(count, 4, 4),
+                [pred.objects] * count,
             )  # fmt: skip
-            row.update(person)
+            row.update(people[0])  # a frame's row holds its first person
         self.frames.append(row)
         return row
 

@@ -9,13 +9,15 @@ Layout of a dataset folder::
                                blazepose.npz
 
 ``masks.npz`` holds ``visible`` and ``amodal`` (K, H, W) bool masks and
-``names`` (K,): the frame's objects in the order of ``scene.json``, then the
-person. ``blazepose.npz`` holds what BlazePose (mediapipe) sees of the person
-in the rendered image, run in the true person box as it is run on photos:
-``found`` (bool), ``keypoints`` (33, 3: pixels and visibility), ``world``
-(33, 3: metres) and ``mask`` (H, W) bool; networks learn from its real
-errors. Each frame's camera is the room's static one, or with
-``handheld`` a handheld camera drawn for that frame's person. Every room
+``names`` (K,): the frame's objects in the order of ``scene.json``, then its
+people. ``blazepose.npz`` holds what BlazePose (mediapipe) sees of each
+person in the rendered image, run in their true box as it is run on photos:
+``found`` (P,), ``keypoints`` (P, 33, 3: pixels and visibility), ``world``
+(P, 33, 3: metres) and ``mask`` (P, H, W) bool; networks learn from its real
+errors. A frame holds one person, or with ``people`` > 1 from one to that
+many (the first placed as ever, the others where they fit beside them).
+Each frame's camera is the room's static one, or with ``handheld`` a
+handheld camera drawn for that frame's first person. Every room
 draws its random numbers from ``(seed, room index)``, so a dataset is the
 same whatever the sharding, and the same seed gives the same files byte for
 byte.
@@ -68,6 +70,7 @@ FORMAT_VERSION = 1
 MIN_VISIBLE_PX = 50  # an object enters a frame's scene with this many visible pixels
 SPLIT_SHARES = (0.8, 0.1, 0.1)  # train, val, test rooms
 ATTEMPTS_PER_INTERACTION = 6  # then the room is taken not to allow it
+ATTEMPTS_PER_EXTRA_PERSON = 3  # then a frame's extra person is left out
 ROOM_DRAWS = 5  # rooms drawn before giving up on a room index
 
 
@@ -84,6 +87,8 @@ class SynthConfig:
             (:func:`~humanscene.synth.room.handheld_camera`) instead of the
             room's static one; 0 draws no random numbers for it.
         keypoints: run BlazePose on every frame (``blazepose.npz``).
+        people: most people in a frame; each frame draws 1..people of them
+            (1 draws no random numbers for it).
     """
 
     rooms: int
@@ -93,6 +98,7 @@ class SynthConfig:
     height: int = 216
     handheld: float = 0.0
     keypoints: bool = True
+    people: int = 1
 
 
 @dataclass
@@ -151,22 +157,27 @@ class RoomRenderer:
         self.face_groups = face_groups(self.faces, vertex_groups(body))
 
     def frame(
-        self, person: Person, outfit: Outfit, meta: dict, camera: Camera | None = None
+        self,
+        people: list[Person],
+        outfits: list[Outfit],
+        meta: dict,
+        camera: Camera | None = None,
     ) -> Frame:
-        """The person rendered in the room by ``camera`` (the room's by default)."""
+        """The people rendered in the room by ``camera`` (the room's by
+        default); one who does not reach into the image is left out."""
         room = self.room
         camera = room.camera if camera is None else camera
-        person_id = len(room.furniture)
-        meshes = self.meshes + person_meshes(
-            person.vertices, self.face_groups, outfit, person_id
-        )
+        first_id = len(room.furniture)
+        person_ids = [first_id + j for j in range(len(people))]
+        meshes = list(self.meshes)
+        for person, outfit, pid in zip(people, outfits, person_ids, strict=True):
+            meshes += person_meshes(person.vertices, self.face_groups, outfit, pid)
 
         def entering(instance: np.ndarray) -> list[int]:
-            """The pieces visible enough to enter the scene, then the person."""
-            counts = np.bincount(instance[instance >= 0], minlength=person_id + 1)
-            return [i for i in range(person_id) if counts[i] >= MIN_VISIBLE_PX] + [
-                person_id
-            ]
+            """The pieces visible enough to enter the scene, then the people."""
+            counts = np.bincount(instance[instance >= 0], minlength=first_id + 1)
+            pieces = [i for i in range(first_id) if counts[i] >= MIN_VISIBLE_PX]
+            return pieces + person_ids
 
         view = View.from_camera(camera)
         out = self.renderer.render(meshes, view, self.light, amodal=entering)
@@ -195,16 +206,24 @@ class RoomRenderer:
                 )
             )
             keep.append(i)
-        human_box = image_box(person.vertices, self.faces)
-        human = Human(
-            "anny",
-            torch.from_numpy(person.pose).float(),
-            torch.from_numpy(person.shape).float(),
-            torch.from_numpy(person.transl).float(),
-            human_box.float(),
-            interaction=person.interaction,
-            contact=person.contact,
-        )
+        humans, shown = [], []
+        for person, pid in zip(people, person_ids, strict=True):
+            human_box = image_box(person.vertices, self.faces)
+            if human_box is None and shown:  # an extra person out of the image
+                continue
+            humans.append(
+                Human(
+                    "anny",
+                    torch.from_numpy(person.pose).float(),
+                    torch.from_numpy(person.shape).float(),
+                    torch.from_numpy(person.transl).float(),
+                    human_box.float(),
+                    interaction=person.interaction,
+                    contact=person.contact,
+                )
+            )
+            shown.append(pid)
+        person = people[0]
         support = keep.index(person.support) if person.support in keep else None
         meta = {
             **meta,
@@ -212,10 +231,13 @@ class RoomRenderer:
             "support": "floor" if person.support < 0 else support,
             "support_room_index": person.support,
         }
-        scene = Scene(camera, objects, [human], image="rgb.png", meta=meta)
-        ids = [*keep, person_id]
+        if len(people) > 1:
+            meta["people"] = len(humans)
+        scene = Scene(camera, objects, humans, image="rgb.png", meta=meta)
+        ids = [*keep, *shown]
         visible = np.stack([out.instance == i for i in ids])
-        names = [room.furniture[i].furniture.category for i in keep] + ["person"]
+        names = [room.furniture[i].furniture.category for i in keep]
+        names += ["person"] * len(shown)
         return Frame(
             scene,
             out.color,
@@ -280,9 +302,30 @@ def _room_frames(
                 room, person.vertices, facing, rng, config.width, config.height
             )
         meta["camera"] = "static" if camera is None else "handheld"
-        outfit = person_outfit(rng)
-        frames.append(room_renderer.frame(person, outfit, meta, camera))
+        people = [person]
+        if config.people > 1:
+            wanted = int(rng.integers(1, config.people + 1))
+            people += _more_people(placer, person, options, wanted - 1, camera, rng)
+        outfits = [person_outfit(rng) for _ in people]
+        frames.append(room_renderer.frame(people, outfits, meta, camera))
     return frames
+
+
+def _more_people(placer, first, options, count, camera, rng) -> list[Person]:
+    """Up to ``count`` more people in the frame of ``first``: each clear of
+    the others and in view of ``camera`` (the room's when None); a person
+    that does not fit in a few attempts is left out."""
+    placed = [first.vertices]
+    out = []
+    for _ in range(count):
+        interaction = str(rng.choice(options))
+        placer.others = placed
+        person = placer.place(interaction, ATTEMPTS_PER_EXTRA_PERSON, camera)
+        if person is not None:
+            placed.append(person.vertices)
+            out.append(person)
+    placer.others = []
+    return out
 
 
 # ---------------------------------------------------------------- writing
@@ -329,11 +372,11 @@ def write_frame(folder: Path, frame: Frame) -> None:
 
 
 def see_people(frames: list[Frame], finder: PoseFinder) -> None:
-    """BlazePose on each frame's person, inside their true box (as on photos)."""
+    """BlazePose on each frame's people, inside their true boxes (as on photos)."""
     for frame in frames:
-        found = finder.in_box(frame.color, frame.scene.humans[0].box2d)
+        found = [finder.in_box(frame.color, h.box2d) for h in frame.scene.humans]
         frame.blazepose = blazepose_arrays(found, frame.color.shape[:2])
-        if found is None:
+        if found[0] is None:
             frame.scene.meta["blazepose"] = "not found"
 
 
@@ -350,7 +393,7 @@ def add_keypoints(root: str | Path, progress: bool = True) -> int:
         for folder in tqdm(folders, desc="frames", unit="frame", disable=not progress):
             scene = Scene.load(folder / "scene.json")
             image = read_rgb(folder / "rgb.png")
-            found = finder.in_box(image, scene.humans[0].box2d)
+            found = [finder.in_box(image, h.box2d) for h in scene.humans]
             save_npz(
                 folder / "blazepose.npz", **blazepose_arrays(found, image.shape[:2])
             )
@@ -421,8 +464,8 @@ def run_synth(
     Returns:
         Counts: ``frames``, ``rooms``, ``attempts``, ``rejections`` (by reason).
     """
-    if config.rooms < 1 or config.frames_per_room < 1:
-        raise InputError("--rooms and --frames-per-room must be at least 1")
+    if config.rooms < 1 or config.frames_per_room < 1 or config.people < 1:
+        raise InputError("--rooms, --frames-per-room and --people must be at least 1")
     if not (32 <= config.width <= 4096 and 32 <= config.height <= 4096):
         raise InputError(
             f"--size {config.width}x{config.height}: each side must be 32..4096"

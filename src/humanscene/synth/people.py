@@ -33,6 +33,7 @@ CONTACT_SINK = 0.0005  # metres the contact points sink into their support
 MAX_PENETRATION = 0.01  # metres: placements deeper into anything are rejected
 MIN_NON_COLLISION = 0.99
 MIN_IN_VIEW = 0.97  # share of body vertices that must project into the image
+PERSON_GAP = 0.05  # metres: the least gap between two people of a frame
 HAIR_NAPE = 0.03  # metres above the head's lowest vertex where hair starts behind
 HAIR_CROWN = 0.05  # metres below the crown where it starts in front (the hairline)
 
@@ -107,6 +108,7 @@ class Placer:
         self.attempts = 0
         self.rejections: Counter[str] = Counter()  # why attempts failed
         self._spots: dict[int, list[tuple[int, float]]] = {}
+        self.others: list[np.ndarray] = []  # vertices of people already in the frame
 
     # ------------------------------------------------------------ body
 
@@ -165,14 +167,20 @@ class Placer:
         )
         return inside.mean() >= MIN_IN_VIEW
 
-    def _rejection(self, vertices: np.ndarray) -> str | None:
-        """Why a placed body is not acceptable, or None when it is."""
+    def _rejection(
+        self, vertices: np.ndarray, camera: Camera | None = None
+    ) -> str | None:
+        """Why a placed body is not acceptable, or None when it is: it must not
+        penetrate, must come no nearer than ``PERSON_GAP`` to the people in
+        ``others`` and must be in view of ``camera`` (the room's when None)."""
         distance = self.signed_distance(vertices)
         if distance.min() < -MAX_PENETRATION:
             return "penetration"
         if (distance > 0).mean() < MIN_NON_COLLISION:
             return "collision"
-        if not self._in_view(vertices, self.room.camera):
+        if self.others and _nearest(vertices, self.others) < PERSON_GAP:
+            return "crowded"
+        if not self._in_view(vertices, self.room.camera if camera is None else camera):
             return "out of view"
         return None
 
@@ -189,8 +197,11 @@ class Placer:
 
     # ------------------------------------------------------------ placement
 
-    def place(self, interaction: str, max_attempts: int = 20) -> Person | None:
-        """A person in ``interaction``, or None when every attempt was rejected."""
+    def place(
+        self, interaction: str, max_attempts: int = 20, camera: Camera | None = None
+    ) -> Person | None:
+        """A person in ``interaction``, or None when every attempt was rejected
+        (in view of ``camera``, the room's when None)."""
         for _ in range(max_attempts):
             self.attempts += 1
             shape = sample_shape(self.rng)
@@ -198,7 +209,7 @@ class Placer:
             if placed is None:
                 continue  # the method recorded why
             vertices, pose, transl, support = placed
-            reason = self._rejection(vertices)
+            reason = self._rejection(vertices, camera)
             if reason is not None:
                 self._fail(reason)
                 continue
@@ -492,6 +503,14 @@ class Placer:
         shift[2] = lift[0]
         shift = piece.turn_to_world(shift)
         return self._finish(vertices[0], joints[0], pose[0], shift, -1)
+
+
+def _nearest(vertices: np.ndarray, others: list[np.ndarray]) -> float:
+    """The least distance from ``vertices`` (V, 3) to the vertices of others."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(np.concatenate(others))
+    return float(tree.query(vertices, k=1)[0].min())
 
 
 def vertex_groups(body) -> dict[str, np.ndarray]:

@@ -69,7 +69,7 @@ def frame_boxes(
 ) -> list[SceneBoxes]:
     """Scenes (one human each) as their P boxes."""
     out = []
-    segments = person_segment_boxes(scenes, body, method, batch_size)
+    segments = person_segment_boxes(scenes, body, method, batch_size=batch_size)
     for scene, person in zip(scenes, segments, strict=True):
         boxes = Box3D.cat([scene.object_boxes(), person])
         names = [o.category for o in scene.objects] + list(CONTACT_SEGMENTS)
