@@ -321,3 +321,22 @@ def test_every_person_is_reconstructed_and_none_gives_the_furniture(
     assert nobody.humans == [] and len(nobody.objects) == len(truth.objects)
     assert "furniture alone" in nobody.meta["people"]
     assert "assumed" in nobody.meta["camera_pose"]
+
+
+def test_a_scene_without_people_exports_and_scores(reconstructor, frame, tmp_path):
+    """Furniture alone: scene.json, the glTF, the views and the overlay are
+    written, and the evaluator scores its boxes with no person columns."""
+    import trimesh
+
+    from humanscene.export import export_scene
+    from humanscene.metrics.evaluator import Evaluator
+
+    image, truth = frame
+    empty = type(truth)(truth.camera, truth.objects, [], meta={})
+    objects = Detections(objects=Detections.from_scene(truth).objects)
+    scene = reconstructor(image, objects, truth.camera)
+    names = {p.name for p in export_scene(scene, image, tmp_path, reconstructor.body)}
+    assert names == {"scene.json", "scene.glb", "views.png", "overlay.png"}
+    assert len(trimesh.load(tmp_path / "scene.glb").geometry) == len(scene.objects) + 1
+    row = Evaluator(reconstructor.body).add(scene, empty)
+    assert 0 <= row["iou3d"] <= 1 and "mpjpe" not in row
