@@ -51,6 +51,11 @@ def test_the_report_has_the_papers_tables():
         assert title in text
     assert "| ours | 0.4000 |" in text and "| other | 0.3000 |" in text
     assert "0.000 predicted, - true" in text
+    # the paper's Table 1 rows on PROX, labelled as published, IoU2D left blank
+    mover = next(line for line in text.splitlines() if line.startswith("| MOVER"))
+    assert "on PROX (published)" in mover
+    cells = [c.strip() for c in mover.split("|")[2:7]]
+    assert cells == ["0.3665", "0.6179", "-", "0.9992", "0.1601"]
 
 
 def test_demo_bench_and_auc_tables():

@@ -60,6 +60,17 @@ def human_metrics_markdown(metrics: dict) -> str:
     return grouped_table(metrics, columns, "per_interaction", "kind", "people")
 
 
+# The paper's Table 1 on PROX qualitative, shown beside ours for reference
+# (other data, other scenes); its IoU2D is our BEV IoU.
+PUBLISHED_TABLE_1 = {
+    "MOVER (image sequence)": (0.3665, 0.6179, 0.9992, 0.1601),
+    "HolisticMesh (image sequence)": (0.2607, 0.4361, 0.8878, 0.7725),
+    "Total3D (single image)": (0.1917, 0.3038, None, None),
+    "the paper (single image)": (0.3470, 0.5515, 0.9011, 0.7897),
+}
+PUBLISHED_COLUMNS = ("iou3d", "iou_bev", "non_collision", "contact")
+
+
 def report_markdown(runs: dict[str, dict], source: str = "") -> str:
     """The paper's tables (1, 3, 4, 6) for one or more evaluated runs (name ->
     metrics), then per category, per interaction and physical scores of each."""
@@ -79,10 +90,13 @@ def report_markdown(runs: dict[str, dict], source: str = "") -> str:
     }  # fmt: skip
     for title, columns in tables.items():
         parts.append(f"## {title}\n")
-        parts.append(markdown_table(
-            ["Method", *titles(columns)],
-            [[n, *(cell(m.get(c), c) for c in columns)] for n, m in runs.items()],
-        ))  # fmt: skip
+        rows = [[n, *(cell(m.get(c), c) for c in columns)] for n, m in runs.items()]
+        if title.startswith("Table 1"):
+            for name, values in PUBLISHED_TABLE_1.items():
+                known = dict(zip(PUBLISHED_COLUMNS, values, strict=True))
+                rows.append([f"{name}, on PROX (published)",
+                             *(cell(known.get(c), c) for c in columns)])  # fmt: skip
+        parts.append(markdown_table(["Method", *titles(columns)], rows))
     columns = ("mpjpe", "v2v", "non_collision", "contact", "contact_tolerant")
     truth = ("non_collision", "contact")
     parts.append("## Table 6: human reconstruction, physical scores\n")
