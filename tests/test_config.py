@@ -1,8 +1,11 @@
+import re
+
 import pytest
 
 from humanscene.config import (
     DiscriminatorTrainConfig,
     HumanNetConfig,
+    HumanTrainConfig,
     apply_overrides,
     load_config,
     save_config,
@@ -88,3 +91,29 @@ def test_trainers_share_one_base_and_one_name_per_idea(tmp_path):
     text = path.read_text().replace('"batch_size": 8', '"frames_per_batch": 5')
     path.write_text(text)
     assert load_config(ObjectTrainConfig, path).batch_size == 5
+
+
+@pytest.mark.parametrize(
+    ("setting", "message"),
+    [
+        ("epochs=abc", "setting epochs must be a number"),
+        ("epochs=0", "setting epochs must be at least 1; got 0"),
+        ("epochs=-1", "must be at least 1"),
+        ("epochs=2.5", "must be a number (int)"),
+        ("lr=NaN", "setting lr must be finite"),
+        ("lr=0", "setting lr must be more than 0"),
+        ("batch_size=0", "setting batch_size must be at least 1"),
+        ("gan=1", "setting gan must be true or false"),
+        ("model.dropout=1.5", "setting dropout must be at most 0.99"),
+        ("floor_dropout=-0.1", "must be at least 0"),
+        ("graph=3", "setting graph is a group of settings"),
+    ],
+)  # fmt: skip
+def test_settings_are_checked_by_type_and_range(setting, message):
+    with pytest.raises(InputError, match=re.escape(message)):
+        apply_overrides(HumanTrainConfig(), [setting])
+
+
+def test_number_settings_of_text_fields_and_floats_from_ints():
+    config = apply_overrides(HumanTrainConfig(), ["precision=32", "lr=1"])
+    assert config.precision == "32" and config.lr == 1.0 and type(config.lr) is float

@@ -1,3 +1,5 @@
+import os
+
 import pytest
 import torch
 
@@ -26,3 +28,38 @@ def test_torch_files_load_without_code_and_name_bad_ones(tmp_path):
     (tmp_path / "junk.pt").write_bytes(b"junk")
     with pytest.raises(InputError, match="junk.pt: not a readable weights file"):
         read_torch_file(tmp_path / "junk.pt", "weights file")
+
+
+class Payload:
+    def __reduce__(self):
+        return (print, ("this must never run",))
+
+
+def test_a_pickle_with_code_is_refused_without_torchs_advice(tmp_path, capsys):
+    torch.save({"x": Payload()}, tmp_path / "evil.pt")
+    with pytest.raises(InputError, match="evil.pt: not a checkpoint of plain") as error:
+        read_torch_file(tmp_path / "evil.pt")
+    assert "weights_only" not in str(error.value)
+    assert "never run" not in capsys.readouterr().out
+
+
+def test_several_files_appear_all_or_none(tmp_path, monkeypatch):
+    from humanscene.files import write_all_atomic
+
+    written = write_all_atomic(tmp_path / "out", {"a.json": "{}", "b.png": b"png"})
+    assert [p.name for p in written] == ["a.json", "b.png"]
+    assert (tmp_path / "out" / "b.png").read_bytes() == b"png"
+    real_fdopen = os.fdopen
+    calls = []
+
+    def disk_full_on_second(fd, mode):
+        calls.append(fd)
+        if len(calls) == 2:
+            os.close(fd)
+            raise OSError(28, "No space left on device")
+        return real_fdopen(fd, mode)
+
+    monkeypatch.setattr(os, "fdopen", disk_full_on_second)
+    with pytest.raises(OSError, match="No space left"):
+        write_all_atomic(tmp_path / "new", {"a.json": "{}", "b.png": b"png"})
+    assert list((tmp_path / "new").iterdir()) == []  # neither, and no temporary

@@ -167,6 +167,10 @@ def test_reconstruct_command_and_its_errors(
         err = capsys.readouterr().err
         assert message in err and "Traceback" not in err, (message, err)
         assert not failed.exists()
+    (tmp_path / "a_file").write_text("not a folder")
+    assert main([*args, "--out", str(tmp_path / "a_file")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("humanscene: error:") and "a_file" in err
 
 
 def test_reconstructs_total3d_inputs(tiny_checkpoints, frame, tmp_path, capsys):

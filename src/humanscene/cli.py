@@ -7,6 +7,7 @@ at once; each subcommand imports what it needs when it runs.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -41,6 +42,10 @@ def _size(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(
             f"expected WIDTHxHEIGHT, e.g. 384x216; got {text!r}"
         ) from None
+    if not (32 <= width <= 4096 and 32 <= height <= 4096):
+        raise argparse.ArgumentTypeError(
+            f"each side must be 32..4096 pixels; got {text!r}"
+        )
     return width, height
 
 
@@ -48,6 +53,11 @@ def run_synth_command(args: argparse.Namespace) -> int:
     """``humanscene synth``: write a dataset, or a preview sheet of one."""
     if args.preview:
         from humanscene.synth.preview import write_preview
+
+        if args.preview_frames < 1:
+            raise InputError(
+                f"--preview-frames must be at least 1; got {args.preview_frames}"
+            )
 
         print(write_preview(args.preview, args.preview_out, args.preview_frames))
         return 0
@@ -61,6 +71,8 @@ def run_synth_command(args: argparse.Namespace) -> int:
         raise InputError("synth needs --out DIR (or --preview DIR)")
     if not 0.0 <= args.handheld <= 1.0:
         raise InputError(f"--handheld is a share in [0, 1]; got {args.handheld}")
+    if args.seed < 0:
+        raise InputError(f"--seed must be 0 or more; got {args.seed}")
     from humanscene.synth.generate import SynthConfig, parse_shard, run_synth
 
     width, height = args.size
@@ -281,6 +293,11 @@ def run_ablate_command(args: argparse.Namespace) -> int:
     from humanscene.ablate import run_ablation
     from humanscene.metrics.report import ablation_markdown
 
+    if not (math.isfinite(args.budget) and args.budget > 0) or args.seeds < 1:
+        raise InputError(
+            f"--budget must be a positive number of minutes and --seeds at least 1; "
+            f"got {args.budget} and {args.seeds}"
+        )
     modules = (args.only,) if args.only else ("object", "human")
     summary = run_ablation(
         args.data, args.out, args.budget, args.seeds, args.preset, tuple(args.set),
@@ -514,6 +531,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("humanscene: interrupted", file=sys.stderr)
         return 130
+    except OSError as error:  # a full disk, a read-only folder, a name too long
+        where = f"{error.filename}: " if error.filename else ""
+        reason = error.strerror or str(error)
+        print(f"humanscene: error: {where}{reason}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -359,8 +360,51 @@ def saved_config(cls, data: dict):
     return from_dict(cls, {**getattr(cls, "SAVED_DEFAULTS", {}), **data})
 
 
+# Allowed ranges of numeric settings, by name, in every config: (least,
+# greatest, whether the least itself is allowed); None: no bound.
+LIMITS: dict[str, tuple] = {
+    **dict.fromkeys(("epochs", "batch_size", "crop_size", "object_crop_size",
+                     "head_hidden", "hidden", "iterations", "layers", "towers",
+                     "eval_copies"), (1, None, True)),
+    **dict.fromkeys(("lr", "disc_lr", "loss_scale", "crop_scale"), (0, None, False)),
+    **dict.fromkeys(("minutes", "warmup_steps", "weight_decay", "augment_shift",
+                     "residual_ratio", "heading_bins", "pre_layers", "post_layers"),
+                    (0, None, True)),
+    **dict.fromkeys(("floor_dropout", "pose_dropout", "keypoint_dropout",
+                     "mask_dropout", "box_mask_share", "augment_scale"), (0, 1, True)),
+    "dropout": (0, 0.99, True),
+}  # fmt: skip
+
+
+def _checked(name: str, kind, value):
+    """``value`` for setting ``name`` of type ``kind``, or an error naming both."""
+    if kind is bool and not isinstance(value, bool):
+        raise InputError(f"setting {name} must be true or false; got {value!r}")
+    if kind in (int, float):
+        whole = isinstance(value, int) and not isinstance(value, bool)
+        if not (whole or (kind is float and isinstance(value, float))):
+            raise InputError(f"setting {name} must be a number ({kind.__name__}); "
+                             f"got {value!r}")  # fmt: skip
+        if not math.isfinite(value):
+            raise InputError(f"setting {name} must be finite; got {value!r}")
+        low, high, closed = LIMITS.get(name, (None, None, True))
+        if low is not None and (value < low or (value == low and not closed)):
+            bound = "at least" if closed else "more than"
+            raise InputError(f"setting {name} must be {bound} {low}; got {value!r}")
+        if high is not None and value > high:
+            raise InputError(f"setting {name} must be at most {high}; got {value!r}")
+        return kind(value)
+    if kind is str:
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return str(value)  # "--set precision=32" reads as a number
+        if not isinstance(value, str):
+            raise InputError(f"setting {name} must be text; got {value!r}")
+    return value
+
+
 def from_dict(cls, data: dict):
-    """A config from a dict, nested configs included; unknown keys are errors."""
+    """A config from a dict, nested configs included; unknown keys, values of
+    the wrong type and numbers out of range (``LIMITS``) are errors."""
     renamed = getattr(cls, "RENAMED", {})
     data = {renamed.get(key, key): value for key, value in data.items()}
     hints = typing.get_type_hints(cls)
@@ -372,11 +416,17 @@ def from_dict(cls, data: dict):
     for name, value in data.items():
         kind = hints[name]
         if dataclasses.is_dataclass(kind):
+            if not isinstance(value, dict):
+                raise InputError(
+                    f"setting {name} is a group of settings; got {value!r}"
+                )
             values[name] = from_dict(kind, value)
         elif typing.get_origin(kind) is tuple:
+            if not isinstance(value, list | tuple):
+                raise InputError(f"setting {name} must be a list; got {value!r}")
             values[name] = tuple(value)
         else:
-            values[name] = value
+            values[name] = _checked(name, kind, value)
     return cls(**values)
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import trimesh
 from PIL import Image
 
-from humanscene.files import write_atomic
+from humanscene.files import write_all_atomic
 from humanscene.render import Renderer, View
 from humanscene.render.views import overlay, scene_meshes, top_side_views
 from humanscene.scene import Scene
@@ -89,9 +89,4 @@ def export_scene(
         files["overlay.png"] = png_bytes(
             overlay(image, meshes, view, renderer=renderer)
         )
-    written = []
-    scene.save(out / "scene.json")
-    written.append(out / "scene.json")
-    for name, data in files.items():
-        written.append(write_atomic(out / name, data))
-    return written
+    return write_all_atomic(out, {"scene.json": scene.to_json(indent=1), **files})

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import pickle
 import tempfile
 from pathlib import Path
 
@@ -32,6 +33,32 @@ def write_atomic(path: str | os.PathLike, data: bytes | str) -> Path:
     return path
 
 
+def write_all_atomic(
+    folder: str | os.PathLike, files: dict[str, bytes | str]
+) -> list[Path]:
+    """Write several files into ``folder`` all or none: each goes to a
+    temporary file first; only once every one is complete are they renamed
+    into place (a full disk or Ctrl-C leaves none of them)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    staged: list[tuple[str, Path]] = []
+    try:
+        for name, data in files.items():
+            payload = data.encode() if isinstance(data, str) else data
+            fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=".tmp")
+            staged.append((name, Path(tmp)))
+            with os.fdopen(fd, "wb") as f:
+                f.write(payload)
+            os.chmod(tmp, 0o666 & ~umask())
+        for name, tmp in staged:
+            os.replace(tmp, folder / name)
+    except BaseException:
+        for _, tmp in staged:
+            tmp.unlink(missing_ok=True)
+        raise
+    return [folder / name for name in files]
+
+
 def umask() -> int:
     """The process's file-creation mask (read without changing it)."""
     mask = os.umask(0)
@@ -47,5 +74,12 @@ def read_torch_file(path: str | os.PathLike, what: str = "checkpoint"):
         return torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise InputError(f"{path}: no such {what}") from None
+    except pickle.UnpicklingError:  # it holds code, or objects beyond tensors
+        raise InputError(
+            f"{path}: not a {what} of plain weights (it holds objects that only "
+            "unpickling with code execution would read); use a file written by "
+            "humanscene"
+        ) from None
     except Exception as error:  # torch.load fails in many ways on foreign files
-        raise InputError(f"{path}: not a readable {what} ({error})") from None
+        first = str(error).strip().splitlines()[0] if str(error).strip() else ""
+        raise InputError(f"{path}: not a readable {what} ({first})") from None

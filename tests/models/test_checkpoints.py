@@ -39,3 +39,9 @@ def test_wrong_files_name_the_file_and_the_network(tmp_path):
         load_object_net(tmp_path / "junk.pt")
     with pytest.raises(InputError, match="no such checkpoint"):
         load_object_net(tmp_path / "missing.pt")
+    broken = build_object_net(config)
+    with torch.no_grad():
+        next(broken.parameters()).fill_(float("nan"))
+    save_network(broken, config, tmp_path / "diverged.pt")
+    with pytest.raises(InputError, match="diverged.pt: its weights hold NaN"):
+        load_object_net(tmp_path / "diverged.pt")

@@ -68,8 +68,10 @@ class Detections:
             data = json.loads(path.read_text())
         except FileNotFoundError:
             raise InputError(f"{path}: no such detections file") from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as error:
             raise InputError(f"{path}: not valid JSON ({error})") from None
+        except OSError as error:
+            raise InputError(f"{path}: cannot read it ({error.strerror})") from None
         if isinstance(data, list):
             return _total3d(data, path, width, height)
         if not isinstance(data, dict):

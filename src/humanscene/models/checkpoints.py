@@ -62,6 +62,12 @@ def load_network(path: str | Path, config_cls, build: Callable, what: str):
         raise InputError(
             f"{path}: not a {what} checkpoint of this humanscene ({error})"
         ) from None
+    state = net.state_dict().values()
+    if not all(torch.isfinite(t).all() for t in state if t.is_floating_point()):
+        raise InputError(
+            f"{path}: its weights hold NaN or infinity (a diverged or damaged "
+            "run); retrain, or pass another checkpoint"
+        )
     return net.eval()
 
 
