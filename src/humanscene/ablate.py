@@ -94,7 +94,9 @@ def run_ablation(
                     ])  # fmt: skip
                     start = time.perf_counter()
                     log(f"{module} {name!r} seed {seed}: training {minutes} min")
-                    metrics = train(data, folder, config, progress=progress)
+                    metrics = train(
+                        data, folder, config, progress=progress, overwrite=True
+                    )  # an unfinished run starts again
                     metrics["wall_minutes"] = (time.perf_counter() - start) / 60
                     write_atomic(done, json.dumps(metrics, indent=1))
                 table.setdefault(name, []).append(metrics)

@@ -132,7 +132,10 @@ def run_train_command(args: argparse.Namespace) -> int:
     else:
         from humanscene.train.human import HumanModule as module
         from humanscene.train.human import run_train_human as run
-    metrics = run(args.data, args.out, config, resume=args.resume, progress=progress)
+    metrics = run(
+        args.data, args.out, config, resume=args.resume, progress=progress,
+        overwrite=args.overwrite,
+    )  # fmt: skip
     print(module.markdown(metrics), end="")
     print(f"wrote {args.out}/{module.MODEL_FILE}, metrics.json, metrics.md")
     return 0
@@ -416,6 +419,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument(
         "--resume", action="store_true", help="continue from RUN/checkpoints/last.ckpt"
+    )
+    train.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="train again into a run folder that holds a run",
     )
     train.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="edit a setting"

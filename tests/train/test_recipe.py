@@ -15,6 +15,57 @@ def test_resuming_needs_a_last_checkpoint(tmp_path):
     assert last_checkpoint(tmp_path, resume=True) == tmp_path / "checkpoints/last.ckpt"
 
 
+def test_a_folder_holding_a_run_is_kept_unless_asked(tmp_path):
+    (tmp_path / "objectnet.pt").write_bytes(b"x")
+    with pytest.raises(InputError, match="holds a finished run; pass --resume"):
+        last_checkpoint(tmp_path, False, "objectnet.pt")
+    (tmp_path / "objectnet.pt").unlink()
+    (tmp_path / "checkpoints").mkdir()
+    (tmp_path / "checkpoints" / "last.ckpt").write_bytes(b"x")
+    with pytest.raises(InputError, match="holds a started run"):
+        last_checkpoint(tmp_path, False, "objectnet.pt")
+    assert last_checkpoint(tmp_path, False, "objectnet.pt", overwrite=True) is None
+    assert not (tmp_path / "checkpoints").exists()
+
+
+@pytest.mark.slow
+def test_interrupted_training_resumes_to_the_same_weights(synth_root, tmp_path):
+    """Ctrl-C in the second epoch (KeyboardInterrupt out of the training
+    step) keeps the first epoch's checkpoint; resuming ends with the weights
+    of an uninterrupted run of the same seed, equal within 1e-6."""
+    import torch
+
+    from humanscene.config import apply_overrides
+    from humanscene.models.checkpoints import load_object_net
+    from humanscene.train.object import ObjectModule, run_train_object
+
+    config = apply_overrides(ObjectTrainConfig(), [
+        "model.backbone=resnet18", "model.crop_size=64", "precision=32",
+        "batch_size=3", "epochs=2", "model.mask=true",
+    ])  # fmt: skip
+    run_train_object(synth_root, tmp_path / "whole", config, progress=False)
+    step = ObjectModule.training_step
+
+    def interrupted(self, batch, index):
+        if self.current_epoch == 1:
+            raise KeyboardInterrupt
+        return step(self, batch, index)
+
+    ObjectModule.training_step = interrupted
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_train_object(synth_root, tmp_path / "cut", config, progress=False)
+    finally:
+        ObjectModule.training_step = step
+    assert (tmp_path / "cut" / "checkpoints" / "last.ckpt").exists()
+    assert not (tmp_path / "cut" / "objectnet.pt").exists()
+    run_train_object(synth_root, tmp_path / "cut", config, resume=True, progress=False)
+    whole = load_object_net(tmp_path / "whole" / "objectnet.pt").state_dict()
+    resumed = load_object_net(tmp_path / "cut" / "objectnet.pt").state_dict()
+    for name, value in whole.items():
+        assert torch.allclose(resumed[name], value, atol=1e-6), name
+
+
 def test_the_time_budget_stops_training(monkeypatch):
     class Trainer:
         should_stop = False
@@ -37,3 +88,16 @@ def test_degrees_of_the_training_graphs(synth_root, anny_body):
     nodes = [len(s.objects) + 7 for s in frames.scenes]
     assert int(deg.sum()) == sum(nodes)  # every node counted once
     assert all(deg[n - 1] >= nodes.count(n) * n for n in set(nodes))
+
+
+def test_the_shuffle_of_an_epoch_depends_on_the_seed_and_epoch_alone():
+    from humanscene.data.frames import EpochShuffle
+
+    sampler = EpochShuffle(20, seed=3)
+    first = list(sampler)
+    sampler.set_epoch(1)
+    second = list(sampler)
+    assert sorted(first) == list(range(20)) and first != second
+    again = EpochShuffle(20, seed=3)
+    again.set_epoch(1)
+    assert list(again) == second

@@ -284,15 +284,35 @@ def collate_layout(frames: list[dict]) -> LayoutBatch:
     )  # fmt: skip
 
 
+class EpochShuffle(torch.utils.data.Sampler):
+    """A new order each epoch, drawn from ``(seed, epoch)`` alone, so a run
+    resumed at epoch k sees the order an uninterrupted one does (Lightning
+    calls ``set_epoch``)."""
+
+    def __init__(self, count: int, seed: int) -> None:
+        self.count, self.seed, self.epoch = count, seed, 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def __len__(self) -> int:
+        return self.count
+
+    def __iter__(self):
+        generator = torch.Generator().manual_seed(self.seed * 1_000_003 + self.epoch)
+        return iter(torch.randperm(self.count, generator=generator).tolist())
+
+
 def frame_loader(
     frames: ObjectFrames, batch: int, shuffle: bool = False, seed: int = 0
 ) -> torch.utils.data.DataLoader:
     """Batches of :class:`ObjectFrames`, :class:`HumanFrames` or
-    :class:`LayoutFrames` (collated to their batch type) in a seeded order."""
+    :class:`LayoutFrames` (collated to their batch type), in order or
+    shuffled by :class:`EpochShuffle`."""
     collate = collate_people if isinstance(frames, HumanFrames) else collate_objects
     if isinstance(frames, LayoutFrames):
         collate = collate_layout
+    sampler = EpochShuffle(len(frames), seed) if shuffle else None
     return torch.utils.data.DataLoader(
-        frames, batch_size=batch, shuffle=shuffle, collate_fn=collate,
-        generator=torch.Generator().manual_seed(seed),
-    )  # fmt: skip
+        frames, batch_size=batch, sampler=sampler, collate_fn=collate
+    )

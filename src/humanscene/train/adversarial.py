@@ -99,6 +99,14 @@ class AdversarialModule(L.LightningModule):
             )
         self.generator = torch.Generator().manual_seed(config.seed)
 
+    def on_train_batch_start(self, batch, batch_idx: int) -> None:
+        """Seed dropout (torch's generator) and augmentation from (seed, epoch,
+        batch) alone, so a run resumed at an epoch goes on exactly as an
+        uninterrupted one (whatever else drew from them in between)."""
+        step_seed = (self.config.seed * 1_000_003 + self.current_epoch) * 100_003
+        torch.manual_seed(step_seed + batch_idx)
+        self.generator.manual_seed(step_seed + batch_idx + 50_000)
+
     def transfer_batch_to_device(self, batch, device, dataloader_idx: int):
         return batch.to(device)
 

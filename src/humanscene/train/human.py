@@ -223,7 +223,12 @@ class HumanModule(AdversarialModule):
 
 
 def run_train_human(
-    data, out, config: HumanTrainConfig, resume: bool = False, progress: bool = True
+    data,
+    out,
+    config: HumanTrainConfig,
+    resume: bool = False,
+    progress: bool = True,
+    overwrite: bool = False,
 ) -> dict:
     """Train HumanNet on the training rooms and evaluate it on the test rooms."""
-    return run_training(HumanModule, data, out, config, resume, progress)
+    return run_training(HumanModule, data, out, config, resume, progress, overwrite)

@@ -96,7 +96,12 @@ class _Terms:
 
 
 def run_train_layout(
-    data, out, config: LayoutTrainConfig, resume: bool = False, progress: bool = True
+    data,
+    out,
+    config: LayoutTrainConfig,
+    resume: bool = False,
+    progress: bool = True,
+    overwrite: bool = False,
 ) -> dict:
     """Train LayoutNet on the training rooms and evaluate it on the test rooms."""
-    return run_training(LayoutModule, data, out, config, resume, progress)
+    return run_training(LayoutModule, data, out, config, resume, progress, overwrite)

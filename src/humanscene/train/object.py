@@ -126,7 +126,12 @@ class ObjectModule(AdversarialModule):
 
 
 def run_train_object(
-    data, out, config: ObjectTrainConfig, resume: bool = False, progress: bool = True
+    data,
+    out,
+    config: ObjectTrainConfig,
+    resume: bool = False,
+    progress: bool = True,
+    overwrite: bool = False,
 ) -> dict:
     """Train ObjectNet on the training rooms and evaluate it on the test rooms."""
-    return run_training(ObjectModule, data, out, config, resume, progress)
+    return run_training(ObjectModule, data, out, config, resume, progress, overwrite)

@@ -13,12 +13,13 @@ Run folder: ``objectnet.pt`` or ``humannet.pt`` (weights + config; read by
 from __future__ import annotations
 
 import json
+import os
+import shutil
 import time
 from pathlib import Path
 
 import lightning as L
 import torch
-from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from torch import Tensor
 
@@ -45,6 +46,21 @@ class TimeBudget(L.Callback):
             trainer.should_stop = True
 
 
+class EpochCheckpoint(L.Callback):
+    """``checkpoints/last.ckpt`` after every training epoch, written whole
+    (a temporary file renamed), so an interrupted run resumes from its last
+    finished epoch."""
+
+    def __init__(self, folder: Path) -> None:
+        self.path = folder / "last.ckpt"
+
+    def on_train_epoch_end(self, trainer, module) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        staging = self.path.with_name(".last.ckpt.tmp")
+        trainer.save_checkpoint(staging)
+        os.replace(staging, self.path)
+
+
 def make_trainer(
     out: Path, config: NetworkTrainConfig, steps_per_epoch: int, progress: bool
 ) -> L.Trainer:
@@ -59,22 +75,34 @@ def make_trainer(
             CSVLogger(out, name="logs"),
             TensorBoardLogger(out, name="tensorboard"),
         ],
-        callbacks=[
-            ModelCheckpoint(dirpath=out / "checkpoints", save_last=True, save_top_k=0),
-            TimeBudget(config.minutes),
-        ],
+        callbacks=[EpochCheckpoint(out / "checkpoints"), TimeBudget(config.minutes)],
+        enable_checkpointing=False,
         enable_progress_bar=progress,
         enable_model_summary=False,
         log_every_n_steps=min(10, max(1, steps_per_epoch)),
     )
 
 
-def last_checkpoint(out: Path, resume: bool) -> Path | None:
-    """``out/checkpoints/last.ckpt`` when resuming (an error if there is none)."""
+def last_checkpoint(
+    out: Path, resume: bool, model_file: str = "", overwrite: bool = False
+) -> Path | None:
+    """``out/checkpoints/last.ckpt`` when resuming (an error if there is none).
+    Not resuming, a folder that holds a run is refused unless ``overwrite``
+    (its checkpoints are then removed)."""
     last = out / "checkpoints" / "last.ckpt"
-    if resume and not last.exists():
-        raise InputError(f"{out}: nothing to resume (no checkpoints/last.ckpt)")
-    return last if resume else None
+    if resume:
+        if not last.exists():
+            raise InputError(f"{out}: nothing to resume (no checkpoints/last.ckpt)")
+        return last
+    finished = bool(model_file) and (out / model_file).exists()
+    if (finished or last.exists()) and not overwrite:
+        kind = "finished" if finished else "started"
+        raise InputError(
+            f"{out} holds a {kind} run; pass --resume to continue it or "
+            "--overwrite to train it again from the start"
+        )
+    shutil.rmtree(out / "checkpoints", ignore_errors=True)
+    return None
 
 
 def training_degrees(frames: ObjectFrames, config: NetworkTrainConfig) -> Tensor:
@@ -97,11 +125,13 @@ def run_training(
     config: NetworkTrainConfig,
     resume: bool = False,
     progress: bool = True,
+    overwrite: bool = False,
 ) -> dict:
     """Train ``module_class``'s network on the training rooms (validating on the
-    validation rooms), save it and evaluate it on the test rooms."""
+    validation rooms), save it and evaluate it on the test rooms. Ctrl-C
+    stops it as KeyboardInterrupt, its last finished epoch kept to resume."""
     out = Path(out)
-    last = last_checkpoint(out, resume)
+    last = last_checkpoint(out, resume, module_class.MODEL_FILE, overwrite)
     out.mkdir(parents=True, exist_ok=True)
     L.seed_everything(config.seed, verbose=False)
     body = module_class.body_model(config)
@@ -112,12 +142,19 @@ def run_training(
     module = module_class(config, body, deg)
     save_config(config, out / "config.json")
     trainer = make_trainer(out, config, len(train) // config.batch_size, progress)
-    trainer.fit(
-        module,
-        train_dataloaders=frame_loader(train, config.batch_size, True, config.seed),
-        val_dataloaders=frame_loader(val, config.batch_size),
-        ckpt_path=last,
-    )
+    try:
+        trainer.fit(
+            module,
+            train_dataloaders=frame_loader(train, config.batch_size, True, config.seed),
+            val_dataloaders=frame_loader(val, config.batch_size),
+            ckpt_path=last,
+        )
+    except SystemExit:  # Lightning's answer to Ctrl-C
+        if trainer.interrupted:
+            raise KeyboardInterrupt from None
+        raise
+    if trainer.interrupted:
+        raise KeyboardInterrupt
     net = module.net.cpu().to(memory_format=torch.contiguous_format)
     save_network(net, config.model, out / module_class.MODEL_FILE)
     test = module_class.FRAMES(data, "test", body, method)
