@@ -74,12 +74,14 @@ def read_torch_file(path: str | os.PathLike, what: str = "checkpoint"):
         return torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise InputError(f"{path}: no such {what}") from None
-    except pickle.UnpicklingError:  # it holds code, or objects beyond tensors
-        raise InputError(
-            f"{path}: not a {what} of plain weights (it holds objects that only "
-            "unpickling with code execution would read); use a file written by "
-            "humanscene"
-        ) from None
+    except pickle.UnpicklingError as error:
+        if "Weights only load failed" in str(error):  # code, or foreign objects
+            raise InputError(
+                f"{path}: not a {what} of plain weights (it holds objects that "
+                "only unpickling with code execution would read); use a file "
+                "written by humanscene"
+            ) from None
+        raise InputError(f"{path}: not a readable {what} ({error})") from None
     except Exception as error:  # torch.load fails in many ways on foreign files
         first = str(error).strip().splitlines()[0] if str(error).strip() else ""
         raise InputError(f"{path}: not a readable {what} ({first})") from None
