@@ -75,13 +75,13 @@ def read_torch_file(path: str | os.PathLike, what: str = "checkpoint"):
     except FileNotFoundError:
         raise InputError(f"{path}: no such {what}") from None
     except pickle.UnpicklingError as error:
-        if "Weights only load failed" in str(error):  # code, or foreign objects
+        if "Unsupported global" in str(error):  # code, or foreign objects
             raise InputError(
                 f"{path}: not a {what} of plain weights (it holds objects that "
                 "only unpickling with code execution would read); use a file "
                 "written by humanscene"
             ) from None
-        raise InputError(f"{path}: not a readable {what} ({error})") from None
+        raise InputError(f"{path}: not a readable {what} (damaged)") from None
     except Exception as error:  # torch.load fails in many ways on foreign files
         first = str(error).strip().splitlines()[0] if str(error).strip() else ""
         raise InputError(f"{path}: not a readable {what} ({first})") from None
