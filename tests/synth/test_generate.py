@@ -232,3 +232,26 @@ def test_several_people_in_a_frame_stand_apart_and_read_back(tmp_path, body):
     everyone = visible[len(scene.objects) :].any(0)
     assert torch.equal(item["person_mask"], everyone)
     assert not (item["occlusion"] & everyone).any()
+
+
+def test_an_interrupted_dataset_is_refused_and_a_rerun_finishes_it(tmp_path):
+    """room.json comes last: a room without it (Ctrl-C, a full disk) or with a
+    frame gone makes the dataset refuse to load, naming the fix; running the
+    same command again writes only what is missing."""
+    import shutil
+
+    config = SynthConfig(rooms=3, frames_per_room=2, seed=1, width=96, height=64,
+                         keypoints=False)  # fmt: skip
+    run_synth(tmp_path, config, progress=False)
+    (tmp_path / "room_00001" / "room.json").unlink()
+    with pytest.raises(InputError, match="1 of 3 rooms of split 'all' are incomplete"):
+        SynthDataset(tmp_path, "all")
+    summary = run_synth(tmp_path, config, progress=False)
+    assert summary["kept"] == 2 and summary["rooms"] == 1
+    assert len(SynthDataset(tmp_path, "all")) == 6
+    shutil.rmtree(tmp_path / "room_00002" / "frame_001")
+    with pytest.raises(InputError, match="first: room_00002"):
+        SynthDataset(tmp_path, "all")
+    (tmp_path / "splits.json").write_text('{"train": "room_00000"}')
+    with pytest.raises(InputError, match="each split must be a list of room names"):
+        SynthDataset(tmp_path, "train")

@@ -111,6 +111,30 @@ def read_blazepose(path: Path) -> list[PoseEstimate | None]:
     ]
 
 
+def check_complete(root: Path, rooms: list, split: str) -> None:
+    """Every listed room is complete: its ``room.json`` (written last) is there,
+    and, where it counts them, all its frames; else an error saying how many
+    are not and how to finish them."""
+    broken = []
+    for room in rooms:
+        try:
+            record = json.loads((root / room / "room.json").read_text())
+        except (OSError, ValueError):
+            broken.append(room)
+            continue
+        count = record.get("frames") if isinstance(record, dict) else None
+        if count is not None:
+            found = len(list((root / room).glob("frame_*/scene.json")))
+            if found != count:
+                broken.append(room)
+    if broken:
+        raise InputError(
+            f"{root}: {len(broken)} of {len(rooms)} rooms of split {split!r} are "
+            f"incomplete or missing (first: {broken[0]}); was `humanscene synth` "
+            "interrupted? Run the same command again to finish them"
+        )
+
+
 class SynthDataset(torch.utils.data.Dataset):
     """The frames of one split of a humanscene dataset folder.
 
@@ -135,6 +159,10 @@ class SynthDataset(torch.utils.data.Dataset):
             ) from None
         except json.JSONDecodeError as error:
             raise InputError(f"{splits_path}: not valid JSON ({error.msg})") from None
+        lists = splits.values() if isinstance(splits, dict) else [None]
+        if not all(isinstance(v, list) and all(isinstance(r, str) for r in v)
+                   for v in lists):  # fmt: skip
+            raise InputError(f"{splits_path}: each split must be a list of room names")
         if split == "all":
             rooms = [r for name in SPLIT_NAMES for r in splits.get(name, [])]
         elif split in SPLIT_NAMES:
@@ -143,6 +171,7 @@ class SynthDataset(torch.utils.data.Dataset):
             raise InputError(
                 f"split must be one of {SPLIT_NAMES + ('all',)}; got {split!r}"
             )
+        check_complete(self.root, rooms, split)
         self.frames = sorted(
             folder.parent
             for room in rooms

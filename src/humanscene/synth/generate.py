@@ -461,8 +461,13 @@ def run_synth(
 ) -> dict:
     """Write the rooms of one shard (room % N == I) of a synthetic dataset.
 
+    A room is complete once its ``room.json`` is written, after its frames;
+    rooms complete from an earlier run of the same settings are kept (an
+    interrupted run resumes), unless ``overwrite``.
+
     Returns:
-        Counts: ``frames``, ``rooms``, ``attempts``, ``rejections`` (by reason).
+        Counts: ``frames``, ``rooms``, ``attempts``, ``rejections`` (by reason),
+        ``kept`` (rooms already complete).
     """
     if config.rooms < 1 or config.frames_per_room < 1 or config.people < 1:
         raise InputError("--rooms, --frames-per-room and --people must be at least 1")
@@ -485,14 +490,18 @@ def run_synth(
     rooms = range(index, config.rooms, count)
     summary = {"rooms": 0, "frames": 0, "attempts": 0, "rejections": {}}
     for r in tqdm(rooms, desc="rooms", unit="room", disable=not progress):
+        folder = out / room_name(r)
+        if (folder / "room.json").exists() and not overwrite:
+            summary["kept"] = summary.get("kept", 0) + 1
+            continue  # finished by an earlier run: room.json comes last
         room, frames, placer = generate_room(config, r, body, renderer)
         if finder is not None:
             see_people(frames, finder)
-        folder = out / room_name(r)
         folder.mkdir(parents=True, exist_ok=True)
-        write_atomic(folder / "room.json", json.dumps(room_record(room)))
         for j, frame in enumerate(frames):
             write_frame(folder / f"frame_{j:03d}", frame)
+        record = {**room_record(room), "frames": len(frames)}
+        write_atomic(folder / "room.json", json.dumps(record))
         summary["rooms"] += 1
         summary["frames"] += len(frames)
         summary["attempts"] += placer.attempts
