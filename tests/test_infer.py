@@ -116,6 +116,17 @@ def test_bad_image_is_named(reconstructor, frame):
         reconstructor(image[..., 0], Detections.from_scene(truth))
 
 
+def reconstruct_args(folder, detections: str, checkpoints) -> list[str]:
+    """``reconstruct`` of ``folder/photo.png`` with a detections file there and
+    the tiny networks."""
+    return [
+        "reconstruct", str(folder / "photo.png"),
+        "--detections", str(folder / detections),
+        "--object-ckpt", str(checkpoints / "objectnet.pt"),
+        "--human-ckpt", str(checkpoints / "humannet.pt"),
+    ]  # fmt: skip
+
+
 def test_reconstruct_command_and_its_errors(
     reconstructor, tiny_checkpoints, frame, tmp_path, capsys
 ):
@@ -135,12 +146,7 @@ def test_reconstruct_command_and_its_errors(
     }
     (tmp_path / "det.json").write_text(json.dumps(detections))
     (tmp_path / "camera.json").write_text(json.dumps(truth.camera.to_dict()))
-    args = [
-        "reconstruct", str(tmp_path / "photo.png"),
-        "--detections", str(tmp_path / "det.json"),
-        "--object-ckpt", str(tiny_checkpoints / "objectnet.pt"),
-        "--human-ckpt", str(tiny_checkpoints / "humannet.pt"),
-    ]  # fmt: skip
+    args = reconstruct_args(tmp_path, "det.json", tiny_checkpoints)
     out = tmp_path / "out"
     assert (
         main([*args, "--camera", str(tmp_path / "camera.json"), "--out", str(out)]) == 0
@@ -195,12 +201,7 @@ def test_reconstructs_total3d_inputs(tiny_checkpoints, frame, tmp_path, capsys):
     (tmp_path / "detections.json").write_text(json.dumps(detections))
     K = truth.camera.K
     np.savetxt(tmp_path / "cam_K.txt", K.numpy())
-    args = [
-        "reconstruct", str(tmp_path / "photo.png"),
-        "--detections", str(tmp_path / "detections.json"),
-        "--object-ckpt", str(tiny_checkpoints / "objectnet.pt"),
-        "--human-ckpt", str(tiny_checkpoints / "humannet.pt"),
-    ]  # fmt: skip
+    args = reconstruct_args(tmp_path, "detections.json", tiny_checkpoints)
     out = tmp_path / "out"
     assert (
         main([*args, "--intrinsics", str(tmp_path / "cam_K.txt"), "--out", str(out)])

@@ -222,13 +222,7 @@ class HumanModule(AdversarialModule):
         add_person_batch(self.validation, self.net, self.body, batch)
 
 
-def run_train_human(
-    data,
-    out,
-    config: HumanTrainConfig,
-    resume: bool = False,
-    progress: bool = True,
-    overwrite: bool = False,
-) -> dict:
-    """Train HumanNet on the training rooms and evaluate it on the test rooms."""
-    return run_training(HumanModule, data, out, config, resume, progress, overwrite)
+def run_train_human(data, out, config: HumanTrainConfig, **options) -> dict:
+    """Train HumanNet on the training rooms and evaluate it on the test rooms
+    (``options``: ``resume``, ``progress``, ``overwrite`` of ``run_training``)."""
+    return run_training(HumanModule, data, out, config, **options)

@@ -95,13 +95,7 @@ class _Terms:
         self.__dict__.update(terms)
 
 
-def run_train_layout(
-    data,
-    out,
-    config: LayoutTrainConfig,
-    resume: bool = False,
-    progress: bool = True,
-    overwrite: bool = False,
-) -> dict:
-    """Train LayoutNet on the training rooms and evaluate it on the test rooms."""
-    return run_training(LayoutModule, data, out, config, resume, progress, overwrite)
+def run_train_layout(data, out, config: LayoutTrainConfig, **options) -> dict:
+    """Train LayoutNet on the training rooms and evaluate it on the test rooms
+    (``options``: ``resume``, ``progress``, ``overwrite`` of ``run_training``)."""
+    return run_training(LayoutModule, data, out, config, **options)

@@ -125,13 +125,7 @@ class ObjectModule(AdversarialModule):
         add_object_batch(self.validation, self.net, batch)
 
 
-def run_train_object(
-    data,
-    out,
-    config: ObjectTrainConfig,
-    resume: bool = False,
-    progress: bool = True,
-    overwrite: bool = False,
-) -> dict:
-    """Train ObjectNet on the training rooms and evaluate it on the test rooms."""
-    return run_training(ObjectModule, data, out, config, resume, progress, overwrite)
+def run_train_object(data, out, config: ObjectTrainConfig, **options) -> dict:
+    """Train ObjectNet on the training rooms and evaluate it on the test rooms
+    (``options``: ``resume``, ``progress``, ``overwrite`` of ``run_training``)."""
+    return run_training(ObjectModule, data, out, config, **options)
