@@ -178,3 +178,15 @@ def test_cli_validate_reports_without_traceback(tmp_path, capsys):
     assert "ok: " in out.out and "2 objects, 1 humans, 640x480" in out.out
     assert "humans[0].shape is missing" in out.err
     assert "Traceback" not in out.err
+
+
+def test_json_that_breaks_parsers_is_one_error_per_file(tmp_path, capsys):
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    huge = tmp_path / "huge.json"
+    huge.write_text('{"format": "humanscene.scene", "version": ' + "9" * 5000 + "}")
+    good = make_scene().save(tmp_path / "good.json")
+    assert main(["validate", str(deep), str(huge), str(good)]) == 1
+    out = capsys.readouterr()
+    assert out.err.count("invalid: ") == 2 and "ok: " in out.out
+    assert "Traceback" not in out.err

@@ -562,7 +562,16 @@ class Scene:
                 f"{source}: not valid JSON ({error.msg} at line {error.lineno}, "
                 f"column {error.colno})"
             ) from None
-        return cls.from_dict(data, source)
+        except (RecursionError, ValueError) as error:  # nested too deep, huge numbers
+            raise SceneFormatError(
+                f"{source}: not a readable scene ({error})"
+            ) from None
+        try:
+            return cls.from_dict(data, source)
+        except (RecursionError, OverflowError, TypeError, ValueError) as error:
+            if isinstance(error, SceneFormatError):
+                raise
+            raise SceneFormatError(f"{source}: not a valid scene ({error})") from None
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the scene as JSON, atomically."""
