@@ -1,4 +1,5 @@
 import pytest
+import torch
 
 from humanscene.config import ObjectTrainConfig
 from humanscene.data.frames import ObjectFrames
@@ -11,8 +12,16 @@ def test_resuming_needs_a_last_checkpoint(tmp_path):
     with pytest.raises(InputError, match="nothing to resume"):
         last_checkpoint(tmp_path, resume=True)
     (tmp_path / "checkpoints").mkdir()
-    (tmp_path / "checkpoints" / "last.ckpt").write_bytes(b"x")
+    torch.save({"epoch": 1}, tmp_path / "checkpoints" / "last.ckpt")
     assert last_checkpoint(tmp_path, resume=True) == tmp_path / "checkpoints/last.ckpt"
+
+    class Payload:
+        def __reduce__(self):
+            return (print, ("this must never run",))
+
+    torch.save({"epoch": Payload()}, tmp_path / "checkpoints" / "last.ckpt")
+    with pytest.raises(InputError, match="last.ckpt: not a checkpoint of plain"):
+        last_checkpoint(tmp_path, resume=True)
 
 
 def test_a_folder_holding_a_run_is_kept_unless_asked(tmp_path):

@@ -26,7 +26,7 @@ from torch import Tensor
 from humanscene.config import NetworkTrainConfig, save_config
 from humanscene.data.frames import ObjectFrames, frame_loader
 from humanscene.errors import InputError
-from humanscene.files import write_atomic
+from humanscene.files import read_torch_file, write_atomic
 from humanscene.graph.scene_graph import degree_histogram, frame_graphs
 from humanscene.models.checkpoints import save_network
 from humanscene.train.adversarial import AdversarialModule
@@ -93,6 +93,7 @@ def last_checkpoint(
     if resume:
         if not last.exists():
             raise InputError(f"{out}: nothing to resume (no checkpoints/last.ckpt)")
+        read_torch_file(last)  # refused here, with its name, if not plain weights
         return last
     finished = bool(model_file) and (out / model_file).exists()
     if (finished or last.exists()) and not overwrite:
@@ -148,6 +149,7 @@ def run_training(
             train_dataloaders=frame_loader(train, config.batch_size, True, config.seed),
             val_dataloaders=frame_loader(val, config.batch_size),
             ckpt_path=last,
+            weights_only=True,  # a checkpoint never runs code
         )
     except SystemExit:  # Lightning's answer to Ctrl-C
         if trainer.interrupted:
