@@ -63,3 +63,18 @@ def test_several_files_appear_all_or_none(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="No space left"):
         write_all_atomic(tmp_path / "new", {"a.json": "{}", "b.png": b"png"})
     assert list((tmp_path / "new").iterdir()) == []  # neither, and no temporary
+
+
+def test_an_output_folder_is_checked_before_the_work(tmp_path):
+    from humanscene.files import check_writable
+
+    assert check_writable(tmp_path / "a" / "b") == tmp_path / "a" / "b"
+    assert not (tmp_path / "a").exists()  # nothing made
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(InputError, match="is a file, not a folder"):
+        check_writable(tmp_path / "file" / "out")
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    if not os.access(locked, os.W_OK):  # root may write anywhere
+        with pytest.raises(InputError, match="cannot write into"):
+            check_writable(locked / "out")

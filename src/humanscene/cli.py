@@ -162,9 +162,12 @@ def run_eval_command(args: argparse.Namespace) -> int:
         raise InputError(f"eval {args.module} takes --ckpt")
     import json
 
+    from humanscene.files import check_writable, write_all_atomic
+
+    check_writable(args.out)
+
     from humanscene.data.frames import HumanFrames, ObjectFrames
     from humanscene.evaluate import evaluate_human_net, evaluate_object_net
-    from humanscene.files import write_atomic
     from humanscene.metrics.report import (
         human_metrics_markdown,
         object_metrics_markdown,
@@ -194,8 +197,9 @@ def run_eval_command(args: argparse.Namespace) -> int:
         frames = HumanFrames(args.data, args.split, body)
         metrics = evaluate_human_net(net, body, frames)
         text = human_metrics_markdown(metrics)
-    write_atomic(f"{args.out}/metrics.json", json.dumps(metrics, indent=1))
-    write_atomic(f"{args.out}/metrics.md", text)
+    write_all_atomic(
+        args.out, {"metrics.json": json.dumps(metrics, indent=1), "metrics.md": text}
+    )
     print(text, end="")
     return 0
 
@@ -205,10 +209,12 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
     from humanscene.data.detections import Detections
     from humanscene.data.images import read_rgb
     from humanscene.export import export_scene
+    from humanscene.files import check_writable
     from humanscene.infer import Reconstructor
     from humanscene.scene import Camera, load_intrinsics
 
     image = read_rgb(args.image)
+    check_writable(args.out)
     height, width = image.shape[:2]
     detections, found = Detections(), None
     if args.detections is not None:

@@ -41,7 +41,7 @@ from humanscene.data.prox import ProxDataset
 from humanscene.data.synth import SynthDataset
 from humanscene.errors import InputError
 from humanscene.export import png_bytes
-from humanscene.files import write_atomic
+from humanscene.files import check_writable, write_all_atomic
 from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.iou import iou_3d
 from humanscene.infer import Reconstructor
@@ -248,6 +248,7 @@ def run_eval(
         raise InputError(f"--limit must be at least 1; got {limit}")
     if not Path(data).is_dir():
         raise InputError(f"{data}: no such dataset folder")
+    out = check_writable(out)
     reconstructor = Reconstructor.from_checkpoint(object_ckpt, human_ckpt, precision)
     frames = dataset_frames(data, split, reconstructor.body)
     count = len(frames) if limit is None else min(limit, len(frames))
@@ -264,11 +265,11 @@ def run_eval(
             sheet.append(comparison_row(image, pred, truth, reconstructor.body))
     metrics = evaluator.summary()
     metrics["split"], metrics["precision"] = split, precision
-    out = Path(out)
     runs = {"humanscene": metrics}
-    write_atomic(out / "metrics.json", json.dumps(metrics, indent=1))
-    write_atomic(out / "report.md", report_markdown(runs, str(data)))
-    for file, figure in evaluation_plots(evaluator, runs).items():
-        write_atomic(out / file, figure)
-    write_atomic(out / "qualitative.png", png_bytes(np.concatenate(sheet, axis=0)))
+    write_all_atomic(out, {
+        "metrics.json": json.dumps(metrics, indent=1),
+        "report.md": report_markdown(runs, str(data)),
+        **evaluation_plots(evaluator, runs),
+        "qualitative.png": png_bytes(np.concatenate(sheet, axis=0)),
+    })  # fmt: skip
     return metrics

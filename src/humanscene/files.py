@@ -59,6 +59,24 @@ def write_all_atomic(
     return [folder / name for name in files]
 
 
+def check_writable(folder: str | os.PathLike) -> Path:
+    """``folder`` once it is known that it can be made and written to (its
+    nearest existing parent a writable folder; nothing is created): a
+    command checks its ``--out`` before the work rather than after it."""
+    folder = Path(folder)
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InputError(f"{folder}: {existing} is a file, not a folder; choose "
+                         "another --out")  # fmt: skip
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise InputError(
+            f"{folder}: cannot write into {existing}; choose another --out"
+        )
+    return folder
+
+
 def umask() -> int:
     """The process's file-creation mask (read without changing it)."""
     mask = os.umask(0)
