@@ -127,6 +127,19 @@ def broken(edit) -> dict:
             "last row 0 0 1",
         ),
         (lambda d: d["camera"].update(width=-5), "camera.width must be a positive"),
+        (lambda d: d["camera"].update(width=10**30), "camera.width must be at most"),
+        (
+            lambda d: d["humans"][0].update(body_model="smurf"),
+            "body_model must be one of",
+        ),
+        (
+            lambda d: d["humans"][0].update(pose=d["humans"][0]["pose"][:3]),
+            "humans[0].pose must have shape 24x3x3",
+        ),
+        (
+            lambda d: d["humans"][0].update(shape=[0.5, 0.5]),
+            "humans[0].shape must have shape 6",
+        ),
         (
             lambda d: d["humans"][0]["pose"][3][0].__setitem__(0, 2.0),
             "humans[0].pose[3] must be a rotation",

@@ -13,6 +13,14 @@ CONTACT_SEGMENTS: tuple[str, ...] = (
     "thighs",
 )
 
+# The body models a Scene's people may use: their pose joints, and their
+# number of shape parameters where it is fixed (SMPL's and SMPL-X's betas vary).
+BODY_MODELS: dict[str, tuple[int, int | None]] = {
+    "anny": (24, 6),
+    "smpl": (24, None),
+    "smplx": (22, None),
+}
+
 BLAZEPOSE_LANDMARKS = 33
 """Landmarks of mediapipe's BlazePose (the person finder's keypoints)."""
 
@@ -80,6 +88,7 @@ CONTACT_TOLERANCE_M = 0.02
 ROTATION_ATOL = 1e-3  # max |R^T R - I| and |det R - 1| for a valid rotation
 BOX2D_SLACK_PX = 1.0  # how far an image box may stick out of the image
 WALL_HEIGHT = 2.6  # metres, the synthetic rooms' walls (their layout boxes' height)
+MAX_IMAGE_SIDE = 100_000  # pixels: a camera's width or height at most
 MIN_BOX_PX = 2.0  # the least width and height of a detection inside the image
 
 # Object categories and their size priors: mean full extents (width along the

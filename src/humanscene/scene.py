@@ -20,7 +20,12 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from humanscene.constants import BOX2D_SLACK_PX, ROTATION_ATOL
+from humanscene.constants import (
+    BODY_MODELS,
+    BOX2D_SLACK_PX,
+    MAX_IMAGE_SIDE,
+    ROTATION_ATOL,
+)
 from humanscene.errors import SceneFormatError
 from humanscene.files import write_atomic
 from humanscene.geometry.boxes import Box3D
@@ -72,6 +77,10 @@ def _rotation(value: Any, name: str) -> Tensor:
 def _positive_int(value: Any, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
         raise SceneFormatError(f"{name} must be a positive integer; got {value!r}")
+    if value > MAX_IMAGE_SIDE:
+        raise SceneFormatError(
+            f"{name} must be at most {MAX_IMAGE_SIDE}; got {value!r}"
+        )
     return int(value)
 
 
@@ -376,16 +385,20 @@ class Human:
     contact: dict[str, bool] | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.body_model, str) or not self.body_model:
-            raise SceneFormatError("body_model must be a non-empty string")
-        self.pose = _tensor(self.pose, (None, 3, 3), "pose")
-        if len(self.pose) == 0:
-            raise SceneFormatError("pose must hold at least the global orientation")
+        if self.body_model not in BODY_MODELS:
+            known = list(BODY_MODELS)
+            raise SceneFormatError(
+                f"body_model must be one of {known}; got {self.body_model!r}"
+            )
+        joints, shape_dim = BODY_MODELS[self.body_model]
+        self.pose = _tensor(self.pose, (joints, 3, 3), "pose")
         worst = rotation_error(self.pose.double())
         if worst.max() > ROTATION_ATOL:
             joint = int(worst.argmax())
             raise SceneFormatError(f"pose[{joint}] must be a rotation matrix")
-        self.shape = _tensor(self.shape, (None,), "shape")
+        self.shape = _tensor(self.shape, (shape_dim,), "shape")
+        if len(self.shape) == 0:
+            raise SceneFormatError("shape must hold at least one parameter")
         self.transl = _tensor(self.transl, (3,), "transl")
         self.box2d = _box2d(self.box2d, "box2d", None, None)
         if self.keypoints2d is not None:

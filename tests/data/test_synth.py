@@ -25,6 +25,11 @@ def test_bad_datasets_are_named(synth_root, tmp_path):
     copy = tmp_path / "copy"
     shutil.copytree(synth_root, copy)
     (copy / "splits.json").write_text(json.dumps({"train": ["room_99999"]}))
+    with pytest.raises(
+        InputError, match="1 of 1 rooms of split 'train' are incomplete"
+    ):
+        SynthDataset(copy, "train")
+    (copy / "splits.json").write_text(json.dumps({"train": []}))
     with pytest.raises(InputError, match="has no frames"):
         SynthDataset(copy, "train")
     folder = next(copy.glob("room_*/frame_*"))
