@@ -3,10 +3,12 @@
 Per frame: BlazePose runs in each person's box (their keypoints, world
 landmarks and mask: the shipped HumanNet's inputs); HumanNet regresses every
 person in the camera frame in one batch (each one's relation feature reads
-all the object boxes); the camera's pose is the given one, or, when no camera
-is given, estimated from the largest person's body (gravity = the body's up,
-the floor under its lowest vertex; focal length from the image size,
-docs/spec.md §7), or assumed level at 1.5 m without people; ObjectNet then
+all the object boxes); the camera's pose is the given one, or, when none is
+given, LayoutNet's from the whole image (where one is loaded; with the room's
+layout box, docs/spec.md §12), else estimated from the largest person's body
+(gravity = the body's up, the floor under its lowest vertex; focal length
+from the image size, docs/spec.md §7), or assumed level at 1.5 m without
+people; ObjectNet then
 turns every object crop (one batch) into a world box, and each box gets its
 category's template mesh stretched to fill it (parametric parts, kept in
 ``SceneObject.params``). Each person's consistency with BlazePose (projected
