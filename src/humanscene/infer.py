@@ -8,10 +8,9 @@ given, LayoutNet's from the whole image (where one is loaded; with the room's
 layout box, docs/spec.md §12), else estimated from the largest person's body
 (gravity = the body's up, the floor under its lowest vertex; focal length
 from the image size, docs/spec.md §7), or assumed level at 1.5 m without
-people; ObjectNet then
-turns every object crop (one batch) into a world box, and each box gets its
-category's template mesh stretched to fill it (parametric parts, kept in
-``SceneObject.params``). Each person's consistency with BlazePose (projected
+people; ObjectNet then turns every object crop (one batch) into a world box,
+and each box gets its category's template mesh stretched to fill it
+(parametric parts, kept in ``SceneObject.params``). Each person's consistency with BlazePose (projected
 joints against its keypoints, the rendered body against its mask) goes into
 ``meta["consistency"]``. Preprocessing is the training code's
 (``object_net_inputs``, ``human_net_inputs``).
