@@ -93,8 +93,19 @@ def test_without_a_camera_pose_layoutnet_gives_it_and_the_room(
     )  # fmt: skip
     image, truth = frame
     scene = with_layout(image, Detections.from_scene(truth))
-    assert scene.meta["camera_pose"].startswith("estimated by LayoutNet: pitch")
+    assert scene.meta["layout"].startswith("LayoutNet: pitch")
+    assert (
+        "mean of LayoutNet's and the largest person's up" in scene.meta["camera_pose"]
+    )
     assert "person_floor" not in scene.meta  # the bodies had floor information
+    furniture = with_layout(
+        image, Detections(objects=Detections.from_scene(truth).objects)
+    )
+    assert furniture.meta["camera_pose"] == "estimated by LayoutNet"
+    height = float(furniture.meta["layout"].split(" m over")[0].split()[-1])
+    assert float(furniture.camera.world_from_camera[2, 3]) == pytest.approx(
+        height, abs=0.01
+    )
     layout = scene.layout
     assert layout is not None and float(layout.center[2]) == pytest.approx(
         float(layout.size[2]) / 2

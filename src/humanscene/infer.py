@@ -3,17 +3,18 @@
 Per frame: BlazePose runs in each person's box (their keypoints, world
 landmarks and mask: the shipped HumanNet's inputs); HumanNet regresses every
 person in the camera frame in one batch (each one's relation feature reads
-all the object boxes); the camera's pose is the given one, or, when none is
-given, LayoutNet's from the whole image (where one is loaded; with the room's
-layout box, docs/spec.md §12), else estimated from the largest person's body
-(gravity = the body's up, the floor under its lowest vertex; focal length
-from the image size, docs/spec.md §7), or assumed level at 1.5 m without
-people; ObjectNet then turns every object crop (one batch) into a world box,
-and each box gets its category's template mesh stretched to fill it
-(parametric parts, kept in ``SceneObject.params``). Each person's consistency with BlazePose (projected
-joints against its keypoints, the rendered body against its mask) goes into
-``meta["consistency"]``. Preprocessing is the training code's
-(``object_net_inputs``, ``human_net_inputs``).
+all the object boxes). The camera's pose is the given one; without one,
+LayoutNet's from the whole image where one is loaded (with the room's layout
+box, docs/spec.md §12; with people, gravity is the mean of its up and the
+largest person's, the floor under that person's lowest vertex), else the
+largest person's alone (focal length from the image size, docs/spec.md §7),
+or level at 1.5 m without people. ObjectNet then turns every object crop
+(one batch) into a world box, and each box gets its category's template mesh
+stretched to fill it (parametric parts, kept in ``SceneObject.params``). Each
+person's consistency with BlazePose (projected joints against its keypoints,
+the rendered body against its mask) goes into ``meta["consistency"]``.
+Preprocessing is the training code's (``object_net_inputs``,
+``human_net_inputs``).
 """
 
 from __future__ import annotations
@@ -239,14 +240,19 @@ class Reconstructor:
                     "camera pose unknown: the bodies were placed without floor "
                     "information"
                 )
-            if world_from_camera is None:
+            if camera is None:
                 boxes = torch.stack([p.box2d for p in people])
                 first = int(box_size(boxes).prod(dim=1).argmax())
                 up = CAMERA_FROM_BODY @ pred.pose[first, 0] @ torch.tensor([0.0, 0, 1])
+                source = "the largest person's up direction"
+                if layout is not None:  # with LayoutNet's: their mean
+                    up = torch.nn.functional.normalize(up, dim=0)
+                    up = up + world_from_camera[2, :3]  # its up, camera frame
+                    source = "the mean of LayoutNet's and the largest person's up"
                 world_from_camera = camera_pose_from_body(people_cam[0][first], up)
                 meta["camera_pose"] = (
-                    "estimated: gravity from the largest person's up direction, the "
-                    "floor under their lowest vertex"
+                    f"estimated: gravity from {source}, the floor under their "
+                    "lowest vertex"
                 )
             count = len(people)
             pose, transl = pose_in_world(
@@ -299,10 +305,11 @@ class Reconstructor:
             pred = self.layout_net(*layout_inputs(images, K[None]))
         pitch, roll = (float(torch.rad2deg(a[0])) for a in pred.pitch_roll())
         height = float(pred.height[0])
-        meta["camera_pose"] = (
-            f"estimated by LayoutNet: pitch {pitch:.1f} deg, roll {roll:.1f} deg, "
+        meta["layout"] = (
+            f"LayoutNet: pitch {pitch:.1f} deg, roll {roll:.1f} deg, the camera "
             f"{height:.2f} m over the floor"
         )
+        meta["camera_pose"] = "estimated by LayoutNet"
         pose = camera_pose_from_layout(pred.up, pred.height)[0]
         return pose, pred.box()[0]
 
