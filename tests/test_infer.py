@@ -76,9 +76,10 @@ def test_reconstruct_a_frame_and_export_it(reconstructor, frame, tmp_path, with_
 def test_without_a_camera_pose_layoutnet_gives_it_and_the_room(
     reconstructor, frame, tmp_path
 ):
-    """With a LayoutNet and no camera pose: the camera stands at its height
-    over the floor with its up, the scene carries its layout box (saved in
-    scene.json, drawn as floor and walls in scene.glb), the meta says so."""
+    """With a LayoutNet and no camera pose: the scene carries its layout box
+    (saved in scene.json, drawn as floor and walls in scene.glb); without
+    people the camera stands at its height over the floor with its up; the
+    meta says so."""
     import trimesh
 
     from humanscene.export import export_scene
@@ -94,10 +95,7 @@ def test_without_a_camera_pose_layoutnet_gives_it_and_the_room(
     image, truth = frame
     scene = with_layout(image, Detections.from_scene(truth))
     assert scene.meta["layout"].startswith("LayoutNet: pitch")
-    assert (
-        "mean of LayoutNet's and the largest person's up" in scene.meta["camera_pose"]
-    )
-    assert "person_floor" not in scene.meta  # the bodies had floor information
+    assert "largest person's up" in scene.meta["camera_pose"]  # with people, theirs
     furniture = with_layout(
         image, Detections(objects=Detections.from_scene(truth).objects)
     )

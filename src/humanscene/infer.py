@@ -3,18 +3,17 @@
 Per frame: BlazePose runs in each person's box (their keypoints, world
 landmarks and mask: the shipped HumanNet's inputs); HumanNet regresses every
 person in the camera frame in one batch (each one's relation feature reads
-all the object boxes). The camera's pose is the given one; without one,
-LayoutNet's from the whole image where one is loaded (with the room's layout
-box, docs/spec.md §12; with people, gravity is the mean of its up and the
-largest person's, the floor under that person's lowest vertex), else the
-largest person's alone (focal length from the image size, docs/spec.md §7),
-or level at 1.5 m without people. ObjectNet then turns every object crop
-(one batch) into a world box, and each box gets its category's template mesh
-stretched to fill it (parametric parts, kept in ``SceneObject.params``). Each
-person's consistency with BlazePose (projected joints against its keypoints,
-the rendered body against its mask) goes into ``meta["consistency"]``.
-Preprocessing is the training code's (``object_net_inputs``,
-``human_net_inputs``).
+all the object boxes). The camera's pose is the given one; without one, the
+largest person's (gravity = the body's up, the floor under its lowest
+vertex; focal length from the image size, docs/spec.md §7), or without
+people LayoutNet's from the whole image where one is loaded (docs/spec.md
+§12), else level at 1.5 m. LayoutNet also gives the room's layout box.
+ObjectNet then turns every object crop (one batch) into a world box, and each
+box gets its category's template mesh stretched to fill it (parametric
+parts, kept in ``SceneObject.params``). Each person's consistency with
+BlazePose (projected joints against its keypoints, the rendered body against
+its mask) goes into ``meta["consistency"]``. Preprocessing is the training
+code's (``object_net_inputs``, ``human_net_inputs``).
 """
 
 from __future__ import annotations
@@ -223,8 +222,11 @@ class Reconstructor:
             world_from_camera = camera.world_from_camera.float()
         elif self.layout_net is not None:
             t0 = time.perf_counter()
-            world_from_camera, layout = self._layout(images, K, meta)
+            layout_pose, layout = self._layout(images, K, meta)
             stages["layout"] = time.perf_counter() - t0
+            if not people:  # with people, theirs is better (docs/results.md)
+                world_from_camera = layout_pose
+                meta["camera_pose"] = "estimated by LayoutNet"
         humans, people_cam, seen = [], None, []
         if people:
             t0 = time.perf_counter()
@@ -240,19 +242,14 @@ class Reconstructor:
                     "camera pose unknown: the bodies were placed without floor "
                     "information"
                 )
-            if camera is None:
+            if world_from_camera is None:
                 boxes = torch.stack([p.box2d for p in people])
                 first = int(box_size(boxes).prod(dim=1).argmax())
                 up = CAMERA_FROM_BODY @ pred.pose[first, 0] @ torch.tensor([0.0, 0, 1])
-                source = "the largest person's up direction"
-                if layout is not None:  # with LayoutNet's: their mean
-                    up = torch.nn.functional.normalize(up, dim=0)
-                    up = up + world_from_camera[2, :3]  # its up, camera frame
-                    source = "the mean of LayoutNet's and the largest person's up"
                 world_from_camera = camera_pose_from_body(people_cam[0][first], up)
                 meta["camera_pose"] = (
-                    f"estimated: gravity from {source}, the floor under their "
-                    "lowest vertex"
+                    "estimated: gravity from the largest person's up direction, the "
+                    "floor under their lowest vertex"
                 )
             count = len(people)
             pose, transl = pose_in_world(
@@ -309,7 +306,6 @@ class Reconstructor:
             f"LayoutNet: pitch {pitch:.1f} deg, roll {roll:.1f} deg, the camera "
             f"{height:.2f} m over the floor"
         )
-        meta["camera_pose"] = "estimated by LayoutNet"
         pose = camera_pose_from_layout(pred.up, pred.height)[0]
         return pose, pred.box()[0]
 

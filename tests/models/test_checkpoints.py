@@ -5,17 +5,20 @@ from humanscene.config import ObjectNetConfig
 from humanscene.errors import InputError
 from humanscene.models.checkpoints import (
     load_human_net,
+    load_layout_net,
     load_object_net,
     save_network,
 )
 from humanscene.models.object_net import build_object_net
-from humanscene.weights import HUMAN_WEIGHTS, OBJECT_WEIGHTS
+from humanscene.weights import HUMAN_WEIGHTS, LAYOUT_WEIGHTS, OBJECT_WEIGHTS
 
 
 def test_shipped_weights_load_within_the_size_limit():
-    assert OBJECT_WEIGHTS.stat().st_size + HUMAN_WEIGHTS.stat().st_size < 50e6
+    files = (OBJECT_WEIGHTS, HUMAN_WEIGHTS, LAYOUT_WEIGHTS)
+    assert sum(f.stat().st_size for f in files) < 60e6
     assert load_object_net().config.mask
     assert load_human_net().config.relation
+    assert load_layout_net().config.backbone == "efficientnet_lite0"
 
 
 def test_a_saved_network_loads_with_its_config_and_weights(tmp_path):

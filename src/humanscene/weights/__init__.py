@@ -1,9 +1,9 @@
 """The shipped weights, and the compact file format they ship in.
 
-This folder holds the default ObjectNet and HumanNet (``objectnet.safetensors``,
-``humannet.safetensors``; README.md here says what they are, docs/results.md
-how they were trained). Every command that takes a checkpoint uses them when
-none is given.
+This folder holds the default ObjectNet, HumanNet and LayoutNet
+(``objectnet.safetensors``, ``humannet.safetensors``, ``layoutnet.safetensors``;
+README.md here says what they are, docs/results.md how they were trained).
+Every command that takes a checkpoint uses them when none is given.
 
 Compact format: a safetensors file whose metadata carries the network's config
 (``config``) and the format name (``format``). Matrices and convolution kernels
