@@ -31,6 +31,13 @@ def test_pack_keeps_weights_within_half_a_step_per_channel():
     assert torch.allclose(back["bias"], state["bias"], rtol=1e-3)
 
 
+def test_float16_packing_keeps_matrices_as_float16():
+    state = {"w": torch.randn(4, 5), "b": torch.randn(4)}
+    packed = pack(state, int8=False)
+    assert packed["w"].dtype == torch.float16 and set(packed) == {"w", "b"}
+    assert torch.allclose(unpack(packed)["w"], state["w"], rtol=1e-3, atol=1e-4)
+
+
 def test_compact_file_gives_the_same_network(tmp_path):
     torch.manual_seed(0)
     config = ObjectNetConfig(backbone="resnet18", crop_size=64)

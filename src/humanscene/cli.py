@@ -359,7 +359,9 @@ def run_pack_command(args: argparse.Namespace) -> int:
             f"{args.ckpt}: not an objectnet.pt or humannet.pt written by "
             "`humanscene train`"
         )
-    path = save_compact(data["state_dict"], json.loads(data["config"]), args.out)
+    path = save_compact(
+        data["state_dict"], json.loads(data["config"]), args.out, not args.float16
+    )
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
     return 0
 
@@ -531,6 +533,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pack.add_argument("ckpt", help="RUN/objectnet.pt or RUN/humannet.pt")
     pack.add_argument("--out", required=True, help="NAME.safetensors")
+    pack.add_argument(
+        "--float16", action="store_true",
+        help="store every weight as float16 (twice the size of int8 matrices)",
+    )  # fmt: skip
     pack.set_defaults(handler=run_pack_command)
     return parser
 

@@ -8,10 +8,11 @@ Every command that takes a checkpoint uses them when none is given.
 Compact format: a safetensors file whose metadata carries the network's config
 (``config``) and the format name (``format``). Matrices and convolution kernels
 (tensors of two or more dimensions) are stored as int8 with one float16 scale
-per output channel (symmetric: ``w = q * scale``, ``scale = max|w| / 127``);
-other floating tensors as float16; integer tensors as they are. Loading turns
-them back into float32, so inference runs as with the full checkpoint
-(docs/results.md gives the test-room metrics both ways).
+per output channel (symmetric: ``w = q * scale``, ``scale = max|w| / 127``),
+or as float16 in a file packed with ``--float16``; other floating tensors as
+float16; integer tensors as they are. Loading turns them back into float32,
+so inference runs as with the full checkpoint (docs/results.md gives the
+test-room metrics both ways).
 """
 
 from __future__ import annotations
@@ -35,12 +36,14 @@ FORMAT = "humanscene-int8-v1"
 SCALE = ".__scale"
 
 
-def pack(state_dict: dict[str, Tensor]) -> dict[str, Tensor]:
-    """A state dict in the compact form (see the module docstring)."""
+def pack(state_dict: dict[str, Tensor], int8: bool = True) -> dict[str, Tensor]:
+    """A state dict in the compact form (see the module docstring); without
+    ``int8`` every floating tensor is float16 (for networks whose outputs
+    int8 moves too far: LayoutNet's pitch)."""
     out = {}
     for name, value in state_dict.items():
         value = value.detach().cpu().contiguous()
-        if value.is_floating_point() and value.dim() >= 2:
+        if int8 and value.is_floating_point() and value.dim() >= 2:
             flat = value.float().reshape(len(value), -1)
             scale = (flat.abs().amax(dim=1) / 127).clamp(1e-7).half()
             q = (flat / scale.float()[:, None]).round().clamp(-127, 127)
@@ -70,10 +73,12 @@ def unpack(tensors: dict[str, Tensor]) -> dict[str, Tensor]:
     return out
 
 
-def save_compact(state_dict: dict[str, Tensor], config: dict, path: Path) -> Path:
+def save_compact(
+    state_dict: dict[str, Tensor], config: dict, path: Path, int8: bool = True
+) -> Path:
     """Write ``state_dict`` and its network ``config`` (a dict) compactly."""
     metadata = {"format": FORMAT, "config": json.dumps(config)}
-    return write_atomic(path, save(pack(state_dict), metadata=metadata))
+    return write_atomic(path, save(pack(state_dict, int8), metadata=metadata))
 
 
 def load_compact(path: Path) -> dict:
