@@ -25,6 +25,7 @@ from torch import Tensor
 
 from humanscene.constants import BLAZEPOSE_LANDMARKS as LANDMARKS
 from humanscene.data.detections import Detection, Detections
+from humanscene.data.nanodet import SCORE_THRESHOLD, NanoDet, detections_from
 from humanscene.errors import InputError
 from humanscene.geometry.iou import iou_2d
 
@@ -242,8 +243,6 @@ def find_in_photo(
     boxes then overlap by IoU > ``SAME_PERSON_IOU`` are one. When NanoDet finds
     nobody, BlazePose's most prominent person is taken.
     """
-    from humanscene.data.nanodet import SCORE_THRESHOLD, NanoDet, detections_from
-
     if finder is None:
         with PoseFinder() as own:
             return find_in_photo(image, furniture, own)

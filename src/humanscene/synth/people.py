@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from scipy.spatial import cKDTree
 
 from humanscene.constants import CONTACT_TOLERANCE_M, INTERACTIONS
 from humanscene.geometry.boxes import Box3D
@@ -507,8 +508,6 @@ class Placer:
 
 def _nearest(vertices: np.ndarray, others: list[np.ndarray]) -> float:
     """The least distance from ``vertices`` (V, 3) to the vertices of others."""
-    from scipy.spatial import cKDTree
-
     tree = cKDTree(np.concatenate(others))
     return float(tree.query(vertices, k=1)[0].min())
 
