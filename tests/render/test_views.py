@@ -31,6 +31,31 @@ def test_scene_views_and_overlay(synth_root):
     assert len(np.unique(views.reshape(-1, 3), axis=0)) > 20
 
 
+def test_a_layout_is_outlined_in_the_views(synth_root):
+    """The room's box drawn as its floor outline: four low bars along the
+    bottom edges, dark in the top view."""
+    from humanscene.geometry.boxes import Box3D
+    from humanscene.render.views import LAYOUT_COLOR, layout_outline
+
+    folder = next(synth_root.glob("room_*/frame_*"))
+    scene = Scene.load(folder / "scene.json")
+    layout = Box3D.from_yaw(torch.tensor([0.0, 0, 1.3]), torch.tensor([4.0, 3.0, 2.6]),
+                            torch.tensor(0.3))  # fmt: skip
+    bars = layout_outline(layout)
+    assert len(bars) == 4 and all(b.vertices[:, 2].max() <= 0.031 for b in bars)
+    points = np.concatenate([b.vertices for b in bars])[:, :2]
+    c, s = np.cos(0.3), np.sin(0.3)
+    local = points @ np.array([[c, -s], [s, c]])  # into the layout's axes
+    assert np.allclose(local.max(0), [2.03, 1.53], atol=1e-3)  # half size + bar
+    meshes = scene_meshes(scene)
+    plain = top_side_views(scene, meshes, size=128)
+    scene.layout = layout
+    outlined = top_side_views(scene, meshes, size=128)
+    dark = np.round(np.asarray(LAYOUT_COLOR) * 255)
+    near = (np.abs(outlined[:, :128].astype(float) - dark) < 60).all(axis=2)
+    assert near.sum() > 50 and not np.array_equal(plain, outlined)
+
+
 def test_objects_keep_their_parts_and_boxes_stand_in(synth_root):
     scene = Scene.load(next(synth_root.glob("room_*/frame_*/scene.json")))
     piece = scene.objects[0]

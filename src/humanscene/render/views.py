@@ -9,7 +9,7 @@ from PIL import Image
 
 from humanscene.body import load_body_model
 from humanscene.furniture import Furniture
-from humanscene.geometry.boxes import BOX_FACES
+from humanscene.geometry.boxes import BOX_FACES, Box3D
 from humanscene.render.renderer import Light, Renderer, RenderMesh, View
 from humanscene.scene import Scene, SceneObject
 
@@ -21,6 +21,7 @@ CATEGORY_COLORS = {
 HUMAN_COLOR = (0.95, 0.6, 0.45)
 OTHER_COLOR = (0.7, 0.7, 0.7)
 BACKGROUND = np.array([235, 235, 240], dtype=np.uint8)
+LAYOUT_COLOR = (0.25, 0.25, 0.3)  # the room's outline in the views
 
 
 def object_mesh(obj: SceneObject) -> tuple[np.ndarray, np.ndarray]:
@@ -93,6 +94,24 @@ def overlay(
     return np.where(drawn, blend, image).round().astype(np.uint8)
 
 
+def layout_outline(layout: Box3D, width: float = 0.06) -> list[RenderMesh]:
+    """The layout box's floor edges as four low bars (3 cm high): the room's
+    outline in the top and side views, where walls would hide the inside."""
+    bottom = layout.corners().double()[4:]  # the bottom face, counter-clockwise
+    bars = []
+    for k in range(4):
+        a, b = bottom[k], bottom[(k + 1) % 4]
+        direction = b - a
+        yaw = torch.atan2(direction[1], direction[0])
+        size = torch.tensor([float(direction.norm()) + width, width, 0.03])
+        center = (a + b) / 2
+        center[2] = 0.015
+        bar = Box3D.from_yaw(center, size.double(), yaw)
+        color = np.asarray(LAYOUT_COLOR)
+        bars.append(RenderMesh(bar.corners().numpy(), BOX_FACES.numpy(), color, -1))
+    return bars
+
+
 def _floor(center: np.ndarray, half: float) -> RenderMesh:
     corners = center + np.array(
         [[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, half, 0]]
@@ -106,7 +125,8 @@ def _floor(center: np.ndarray, half: float) -> RenderMesh:
 def top_side_views(
     scene: Scene, meshes: list[RenderMesh], size: int = 384, margin: float = 0.4
 ) -> np.ndarray:
-    """Top and side views of the meshes, side by side on a floor grid.
+    """Top and side views of the meshes, side by side on a floor grid (with
+    the scene's layout, its outline on the floor).
 
     Both look across the camera's heading: the top view from above with the
     camera's forward up the image, the side view from the camera's right with
@@ -115,6 +135,8 @@ def top_side_views(
     Returns:
         (size, 2 * size, 3) uint8.
     """
+    if scene.layout is not None:
+        meshes = [*meshes, *layout_outline(scene.layout)]
     points = (
         np.concatenate([m.vertices for m in meshes]) if meshes else np.zeros((1, 3))
     )
