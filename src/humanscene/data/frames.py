@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import torch
 from torch import Tensor
@@ -253,14 +254,11 @@ class LayoutFrames(torch.utils.data.Dataset):
     def __init__(self, root, split: str, body=None, segment_method=None) -> None:
         self.data = SynthDataset(root, split)
         self.scenes = [self.data.scene(i) for i in range(len(self.data))]
-        self.rooms = []
-        for folder in self.data.frames:
-            path = folder.parent / "room.json"
-            try:
-                room = json.loads(path.read_text())
-                self.rooms.append([room["width"], room["depth"], WALL_HEIGHT])
-            except (OSError, ValueError, KeyError, TypeError) as error:
-                raise InputError(f"{path}: no readable room size ({error})") from None
+        sizes = {
+            folder: _room_size(folder)
+            for folder in {f.parent for f in self.data.frames}
+        }
+        self.rooms = [sizes[folder.parent] for folder in self.data.frames]
 
     def __len__(self) -> int:
         return len(self.scenes)
@@ -274,6 +272,16 @@ class LayoutFrames(torch.utils.data.Dataset):
             "world_from_camera": camera.world_from_camera,
             "room": torch.tensor(self.rooms[i], dtype=torch.float32),
         }
+
+
+def _room_size(room: Path) -> list[float]:
+    """A room folder's width, depth and wall height (``room.json``)."""
+    path = room / "room.json"
+    try:
+        record = json.loads(path.read_text())
+        return [record["width"], record["depth"], WALL_HEIGHT]
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise InputError(f"{path}: no readable room size ({error})") from None
 
 
 def collate_layout(frames: list[dict]) -> LayoutBatch:

@@ -315,16 +315,17 @@ def _more_people(placer, first, options, count, camera, rng) -> list[Person]:
     """Up to ``count`` more people in the frame of ``first``: each clear of
     the others and in view of ``camera`` (the room's when None); a person
     that does not fit in a few attempts is left out."""
-    placed = [first.vertices]
+    placer.others = [first.vertices]  # whom each new one must keep clear of
     out = []
-    for _ in range(count):
-        interaction = str(rng.choice(options))
-        placer.others = placed
-        person = placer.place(interaction, ATTEMPTS_PER_EXTRA_PERSON, camera)
-        if person is not None:
-            placed.append(person.vertices)
-            out.append(person)
-    placer.others = []
+    try:
+        for _ in range(count):
+            interaction = str(rng.choice(options))
+            person = placer.place(interaction, ATTEMPTS_PER_EXTRA_PERSON, camera)
+            if person is not None:
+                placer.others.append(person.vertices)
+                out.append(person)
+    finally:
+        placer.others = []
     return out
 
 
