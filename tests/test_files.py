@@ -12,12 +12,13 @@ def test_written_files_appear_whole(tmp_path, monkeypatch):
     assert path.read_text() == "hello" and list(path.parent.iterdir()) == [path]
 
     def full(*args):
-        raise OSError("disk full")
+        raise OSError(28, "disk full")
 
     monkeypatch.setattr("humanscene.files.os.replace", full)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(OSError, match="disk full") as error:
         write_atomic(tmp_path / "c.txt", b"data")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a"]  # no c.txt, no temp
+    assert error.value.filename == str(tmp_path / "c.txt")  # the CLI names it
 
 
 def test_torch_files_load_without_code_and_name_bad_ones(tmp_path):
@@ -35,8 +36,14 @@ class Payload:
         return (print, ("this must never run",))
 
 
-def test_a_pickle_with_code_is_refused_without_torchs_advice(tmp_path, capsys):
-    torch.save({"x": Payload()}, tmp_path / "evil.pt")
+class SystemPayload:  # torch calls its module "blocked", not "unsupported"
+    def __reduce__(self):
+        return (os.system, ("echo this must never run",))
+
+
+@pytest.mark.parametrize("payload", [Payload, SystemPayload])
+def test_a_pickle_with_code_is_refused_without_torchs_advice(tmp_path, capsys, payload):
+    torch.save({"x": payload()}, tmp_path / "evil.pt")
     with pytest.raises(InputError, match="evil.pt: not a checkpoint of plain") as error:
         read_torch_file(tmp_path / "evil.pt")
     assert "weights_only" not in str(error.value)

@@ -354,3 +354,35 @@ def test_a_scene_without_people_exports_and_scores(reconstructor, frame, tmp_pat
     assert len(trimesh.load(tmp_path / "scene.glb").geometry) == len(scene.objects) + 1
     row = Evaluator(reconstructor.body).add(scene, empty)
     assert 0 <= row["iou3d"] <= 1 and "mpjpe" not in row
+
+
+def test_the_joint_refinement_moves_people_and_furniture_toward_plausible(
+    reconstructor, frame
+):
+    """With the refinement on: its terms fall (penetration, objects off the
+    floor), the objects come down to the floor, each still its template piece,
+    and the camera-frame body follows (its consistency is scored after)."""
+    from humanscene.infer import Reconstructor
+    from humanscene.physics.refine import RefineConfig
+
+    image, truth = frame
+    refining = Reconstructor(
+        reconstructor.object_net, reconstructor.human_net, reconstructor.body,
+        "32", refine=RefineConfig(),
+    )  # fmt: skip
+    detections = Detections.from_scene(truth)
+    plain = reconstructor(image, detections, truth.camera)
+    scene = refining(image, detections, truth.camera)
+    energy = scene.meta["refine"]
+    total = {k: sum(v[k] for v in energy.values()) for k in ("before", "after")}
+    assert total["after"] < total["before"]
+    assert energy["floor"]["after"] <= energy["floor"]["before"]
+
+    def off_floor(objects):
+        return sum(abs(float(o.box.center[2] - o.box.size[2] / 2)) for o in objects)
+
+    assert off_floor(scene.objects) < 0.8 * off_floor(plain.objects)
+    assert all(obj.params["template"] for obj in scene.objects)
+    assert "refine" in scene.meta["seconds"] and "refine" not in plain.meta
+    moved = scene.humans[0].transl - plain.humans[0].transl
+    assert float(moved.norm()) < 0.5

@@ -22,6 +22,7 @@ FLOORS = {
     "config": (0, 2), "geometry": (0, 2), "scene": (0, 3), "furniture": (0, 3),
     "body": (0, 4), "weights": (0, 2),
     "data": (1, 0), "graph": (1, 0), "metrics": (1, 0), "render": (1, 0),
+    "physics": (1, 0),
     "models": (1, 1), "losses": (1, 2),
     "export": (2, 0), "infer": (2, 1), "synth": (2, 1), "evaluate": (2, 2),
     "bench": (2, 2), "demo": (2, 2), "train": (2, 3), "ablate": (2, 4),

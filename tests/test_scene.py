@@ -129,6 +129,10 @@ def broken(edit) -> dict:
         (lambda d: d["camera"].update(width=-5), "camera.width must be a positive"),
         (lambda d: d["camera"].update(width=10**30), "camera.width must be at most"),
         (
+            lambda d: d["objects"][0].update(category="spaceship"),
+            "objects[0].category must be one of chair, sofa",
+        ),
+        (
             lambda d: d["humans"][0].update(body_model="smurf"),
             "body_model must be one of",
         ),

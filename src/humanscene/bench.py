@@ -9,7 +9,8 @@ freshly initialised networks, which take the same time. Stages are those the
 Reconstructor records in ``Scene.meta["seconds"]``: ``blazepose`` (BlazePose
 in the person's box), ``human`` (crop, HumanNet, body model),
 ``consistency`` (the body rendered against BlazePose's view), ``objects``
-(crops, ObjectNet, box decoding, template meshes) and ``total``.
+(crops, ObjectNet, box decoding, template meshes), ``refine`` (the joint
+refinement, unless turned off) and ``total``.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from humanscene.infer import Reconstructor, default_intrinsics
 from humanscene.models.checkpoints import load_human_net, load_object_net
 from humanscene.models.human_net import build_human_net
 from humanscene.models.object_net import build_object_net
+from humanscene.physics.refine import RefineConfig
 from humanscene.scene import Camera
 
 CONFIGURATIONS = ("paper", "shipped")
@@ -57,10 +59,14 @@ def bench_frame(width: int, height: int, objects: int = 8, seed: int = 0):
     return image, detections, camera
 
 
-def reconstructor_for(name: str, precision: str, body):
-    """The Reconstructor of a configuration (see the module docstring)."""
+def reconstructor_for(name: str, precision: str, body, refine: bool = True):
+    """The Reconstructor of a configuration (see the module docstring), with
+    the joint refinement unless ``refine`` is False."""
+    settings = RefineConfig() if refine else None
     if name == "shipped":
-        return Reconstructor(load_object_net(), load_human_net(), body, precision)
+        return Reconstructor(
+            load_object_net(), load_human_net(), body, precision, refine=settings
+        )
     object_config = apply_preset(ObjectNetConfig(mask=True), name)
     human_config = apply_preset(HumanNetConfig(), name)
     return Reconstructor(
@@ -68,6 +74,7 @@ def reconstructor_for(name: str, precision: str, body):
         build_human_net(human_config, body),
         body,
         precision,
+        refine=settings,
     )
 
 
@@ -77,13 +84,14 @@ def run_bench(
     width: int = 640,
     height: int = 480,
     precision: str = "bf16",
+    refine: bool = True,
 ) -> dict:
     """``{config: {"median_s", "p90_s", "stages": {stage: median_s}}}``."""
     body = load_body_model("anny")
     image, detections, camera = bench_frame(width, height)
     out = {}
     for name in CONFIGURATIONS:
-        reconstructor = reconstructor_for(name, precision, body)
+        reconstructor = reconstructor_for(name, precision, body, refine)
         seconds: dict[str, list[float]] = {}
         for i in range(warmup + frames):
             scene = reconstructor(image, detections, camera)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -154,6 +155,7 @@ def run_eval_command(args: argparse.Namespace) -> int:
         metrics = run_eval(
             args.data, args.out, args.split, args.object_ckpt, args.human_ckpt,
             args.precision, args.limit, progress=sys.stderr.isatty(),
+            refine=args.refine,
         )  # fmt: skip
         print(report_markdown({"humanscene": metrics}).split("## humanscene:")[0])
         print(f"wrote {args.out}/metrics.json, report.md, plots, qualitative.png")
@@ -216,6 +218,14 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
     image = read_rgb(args.image)
     check_writable(args.out)
     height, width = image.shape[:2]
+    camera, intrinsics = None, None
+    if args.camera:
+        camera, posed = Camera.read(args.camera)
+        _check_camera_size(camera, args.camera, args.image, width, height)
+        if not posed:  # intrinsics alone: the pose is estimated
+            camera, intrinsics = None, camera.K
+    elif args.intrinsics:
+        intrinsics = load_intrinsics(args.intrinsics)
     detections, found = Detections(), None
     if args.detections is not None:
         detections = Detections.load(args.detections, width, height)
@@ -232,16 +242,8 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
                 f"{args.image}: no person or furniture found; give boxes in "
                 "--detections FILE (see the README)"
             )
-    camera, intrinsics = None, None
-    if args.camera:
-        camera, posed = Camera.read(args.camera)
-        if not posed:  # intrinsics alone: the pose is estimated
-            _check_camera_size(camera, args.camera, width, height)
-            camera, intrinsics = None, camera.K
-    elif args.intrinsics:
-        intrinsics = load_intrinsics(args.intrinsics)
     reconstructor = Reconstructor.from_checkpoint(
-        args.object_ckpt, args.human_ckpt, args.precision
+        args.object_ckpt, args.human_ckpt, args.precision, refine=args.refine
     )
     scene = reconstructor(image, detections, camera, intrinsics)
     scene.image = str(Path(args.image).resolve())
@@ -254,11 +256,11 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_camera_size(camera, path, width: int, height: int) -> None:
+def _check_camera_size(camera, path, image, width: int, height: int) -> None:
     if (camera.width, camera.height) != (width, height):
         raise InputError(
             f"{path}: the camera is {camera.width}x{camera.height}, the image "
-            f"{width}x{height}"
+            f"{image} {width}x{height}; give the camera of this image"
         )
 
 
@@ -290,8 +292,9 @@ def run_demo_command(args: argparse.Namespace) -> int:
     from humanscene.demo import run_demo
 
     text = run_demo(
-        args.out, args.frames, args.object_ckpt, args.human_ckpt, args.precision
-    )
+        args.out, args.frames, args.object_ckpt, args.human_ckpt, args.precision,
+        refine=args.refine,
+    )  # fmt: skip
     print(text, end="")
     print(f"wrote {args.out}/frame_*/ (scene.json, scene.glb, overlay.png, views.png)")
     return 0
@@ -331,8 +334,9 @@ def run_bench_command(args: argparse.Namespace) -> int:
 
     width, height = args.size
     result = run_bench(
-        args.frames, width=width, height=height, precision=args.precision
-    )
+        args.frames, width=width, height=height, precision=args.precision,
+        refine=args.refine,
+    )  # fmt: skip
     if args.json:
         print(json.dumps(result))
     else:
@@ -364,6 +368,14 @@ def run_pack_command(args: argparse.Namespace) -> int:
     )
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
     return 0
+
+
+def _refine_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--refine", action=argparse.BooleanOptionalAction, default=True,
+        help="the joint physical refinement after the networks (default: on; "
+        "--no-refine gives the paper's pure feed-forward output)",
+    )  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -456,6 +468,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--object-ckpt", help="scene: ObjectNet (default: shipped)")
     evaluate.add_argument("--human-ckpt", help="scene: HumanNet (default: shipped)")
     evaluate.add_argument("--precision", choices=["bf16", "32"], default="bf16")
+    _refine_flag(evaluate)
     evaluate.add_argument("--limit", type=int, help="scene: only the first N frames")
     evaluate.add_argument(
         "--out", required=True, help="folder for metrics.json and the report"
@@ -490,6 +503,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--human-ckpt", help="RUN/humannet.pt (default: shipped weights)"
     )
     reconstruct.add_argument("--precision", choices=["bf16", "32"], default="bf16")
+    _refine_flag(reconstruct)
     reconstruct.set_defaults(handler=run_reconstruct_command)
 
     demo = commands.add_parser(
@@ -500,6 +514,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--object-ckpt", help="default: shipped weights")
     demo.add_argument("--human-ckpt", help="default: shipped weights")
     demo.add_argument("--precision", choices=["bf16", "32"], default="bf16")
+    _refine_flag(demo)
     demo.set_defaults(handler=run_demo_command)
 
     ablate = commands.add_parser(
@@ -525,6 +540,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--frames", type=int, default=20, help="timed frames")
     bench.add_argument("--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT")
     bench.add_argument("--precision", choices=["bf16", "32"], default="bf16")
+    _refine_flag(bench)
     bench.add_argument("--json", action="store_true", help="one JSON object")
     bench.set_defaults(handler=run_bench_command)
 
@@ -541,14 +557,31 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Termination:
+    """SIGTERM stops a command the way Ctrl-C does (a training run keeps its
+    last finished epoch, no output is left half-written); exit status 143."""
+
+    def __init__(self) -> None:
+        self.received = False
+
+    def __call__(self, signum: int, frame: object) -> None:
+        self.received = True
+        raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    termination = _Termination()
+    previous = signal.signal(signal.SIGTERM, termination)
     try:
         return args.handler(args)
     except InputError as error:
         print(f"humanscene: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        if termination.received:
+            print("humanscene: terminated", file=sys.stderr)
+            return 143
         print("humanscene: interrupted", file=sys.stderr)
         return 130
     except OSError as error:  # a full disk, a read-only folder, a name too long
@@ -556,6 +589,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         reason = error.strerror or str(error)
         print(f"humanscene: error: {where}{reason}", file=sys.stderr)
         return 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

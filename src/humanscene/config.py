@@ -148,6 +148,10 @@ class NetworkTrainConfig(TrainConfig):
     photometric: bool = False
     """Change each training image's exposure, contrast, colour, noise, blur and
     JPEG quality at random (:mod:`humanscene.data.augment`)."""
+    init: str = ""
+    """Start from the weights of this network file (a run's ``humannet.pt`` or
+    ``objectnet.pt``, or a packed ``.safetensors``: fine-tuning) instead of
+    random ones; its architecture must equal the configured one."""
 
 
 @dataclass

@@ -48,11 +48,14 @@ def run_demo(
     human_ckpt=None,
     precision: str = "bf16",
     seed: int = DEMO_SEED,
+    refine: bool = True,
 ) -> str:
     """Make the room, reconstruct and export each frame under ``out/frame_NN``;
     write ``out/metrics.json`` and ``out/metrics.md``. Returns the table."""
     out = Path(out)
-    reconstructor = Reconstructor.from_checkpoint(object_ckpt, human_ckpt, precision)
+    reconstructor = Reconstructor.from_checkpoint(
+        object_ckpt, human_ckpt, precision, refine=refine
+    )
     body = reconstructor.body
     config = SynthConfig(rooms=1, frames_per_room=frames, seed=seed)
     renderer = Renderer(config.width, config.height)

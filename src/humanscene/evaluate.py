@@ -242,14 +242,18 @@ def run_eval(
     limit: int | None = None,
     sheet_frames: int = SHEET_FRAMES,
     progress: bool = True,
+    refine: bool = True,
 ) -> dict:
-    """Evaluate the Reconstructor on a split; write the report; return metrics."""
+    """Evaluate the Reconstructor on a split (with the joint refinement unless
+    ``refine`` is False); write the report; return metrics."""
     if limit is not None and limit < 1:
         raise InputError(f"--limit must be at least 1; got {limit}")
     if not Path(data).is_dir():
         raise InputError(f"{data}: no such dataset folder")
     out = check_writable(out)
-    reconstructor = Reconstructor.from_checkpoint(object_ckpt, human_ckpt, precision)
+    reconstructor = Reconstructor.from_checkpoint(
+        object_ckpt, human_ckpt, precision, refine=refine
+    )
     frames = dataset_frames(data, split, reconstructor.body)
     count = len(frames) if limit is None else min(limit, len(frames))
     shown = set(np.linspace(0, count - 1, min(sheet_frames, count)).round().astype(int))
@@ -265,6 +269,7 @@ def run_eval(
             sheet.append(comparison_row(image, pred, truth, reconstructor.body))
     metrics = evaluator.summary()
     metrics["split"], metrics["precision"] = split, precision
+    metrics["refine"] = refine
     runs = {"humanscene": metrics}
     write_all_atomic(out, {
         "metrics.json": json.dumps(metrics, indent=1),

@@ -27,10 +27,18 @@ def write_atomic(path: str | os.PathLike, data: bytes | str) -> Path:
             f.write(payload)
         os.chmod(tmp, 0o666 & ~umask())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as error:
         Path(tmp).unlink(missing_ok=True)
+        _name_the_file(error, path)
         raise
     return path
+
+
+def _name_the_file(error: BaseException, path: Path) -> None:
+    """An OSError from writing through a descriptor (a full disk) names no
+    file; give it the one being written."""
+    if isinstance(error, OSError) and error.strerror and error.filename is None:
+        error.filename = str(path)
 
 
 def write_all_atomic(
@@ -52,9 +60,10 @@ def write_all_atomic(
             os.chmod(tmp, 0o666 & ~umask())
         for name, tmp in staged:
             os.replace(tmp, folder / name)
-    except BaseException:
+    except BaseException as error:
         for _, tmp in staged:
             tmp.unlink(missing_ok=True)
+        _name_the_file(error, folder / staged[-1][0] if staged else folder)
         raise
     return [folder / name for name in files]
 
@@ -93,7 +102,8 @@ def read_torch_file(path: str | os.PathLike, what: str = "checkpoint"):
     except FileNotFoundError:
         raise InputError(f"{path}: no such {what}") from None
     except pickle.UnpicklingError as error:
-        if "Unsupported global" in str(error):  # code, or foreign objects
+        reason = str(error).lower()
+        if "unsupported global" in reason or "blocked" in reason:  # code, or objects
             raise InputError(
                 f"{path}: not a {what} of plain weights (it holds objects that "
                 "only unpickling with code execution would read); use a file "

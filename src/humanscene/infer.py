@@ -18,6 +18,7 @@ code's (``object_net_inputs``, ``human_net_inputs``).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -31,6 +32,7 @@ from humanscene.data.detect import PoseFinder, estimate_tensors
 from humanscene.data.detections import Detection, Detections, category_ids, clip_box
 from humanscene.errors import InputError
 from humanscene.furniture import template_furniture
+from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.boxes2d import box_size
 from humanscene.metrics.consistency import keypoint_error, mask_iou
 from humanscene.models.checkpoints import (
@@ -53,6 +55,8 @@ from humanscene.models.layout_net import (
 )
 from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
+from humanscene.physics.refine import RefineConfig, refine_scene
+from humanscene.physics.terms import PartLayout
 from humanscene.render.renderer import Renderer, RenderMesh, View
 from humanscene.scene import Camera, Human, Scene, SceneObject, check_intrinsics
 from humanscene.weights import LAYOUT_WEIGHTS
@@ -75,6 +79,13 @@ def camera_pose_from_body(vertices_cam: Tensor, up_cam: Tensor) -> Tensor:
     return camera_pose_from_layout(z[None], height[None])[0]
 
 
+def furnished(category: str, box: Box3D, box2d: Tensor) -> SceneObject:
+    """A predicted box with its category's template piece stretched to fill it."""
+    piece = template_furniture(category, box.size.double().numpy())
+    params = {**piece.params(), "template": True}
+    return SceneObject(category, box, box2d, params=params)
+
+
 class Reconstructor:
     """ObjectNet + HumanNet + body model, ready for frames.
 
@@ -85,6 +96,8 @@ class Reconstructor:
         precision: ``"bf16"`` (autocast) or ``"32"``.
         layout_net: optional LayoutNet (``load_layout_net``): without a camera
             pose, it gives the pose and the room's layout box.
+        refine: the joint refinement's settings (:mod:`humanscene.physics.refine`),
+            or None for the pure feed-forward output (the paper's protocol).
     """
 
     def __init__(
@@ -94,6 +107,7 @@ class Reconstructor:
         body: BodyModel,
         precision: str = "bf16",
         layout_net: LayoutNet | None = None,
+        refine: RefineConfig | None = None,
     ) -> None:
         if precision not in ("bf16", "32"):
             raise InputError(f"precision must be 'bf16' or '32'; got {precision!r}")
@@ -103,6 +117,7 @@ class Reconstructor:
         self.body = body
         self.precision = precision
         self.layout_net = None if layout_net is None else layout_net.eval()
+        self.refine = refine
         self._pose_finder = None
         self._renderer = None
 
@@ -113,16 +128,18 @@ class Reconstructor:
         human_ckpt: str | Path | None = None,
         precision="bf16",
         layout_ckpt: str | Path | None = None,
+        refine: bool = True,
     ) -> Reconstructor:
         """A Reconstructor from ``objectnet.pt`` and ``humannet.pt`` files (or
         packed ``.safetensors``); the shipped weights where one is None. The
-        LayoutNet of ``layout_ckpt``, else the shipped one where there is one."""
+        LayoutNet of ``layout_ckpt``, else the shipped one where there is one;
+        the joint refinement with its default settings unless ``refine`` is False."""
         human = load_human_net(human_ckpt)
         layout = None
         if layout_ckpt is not None or LAYOUT_WEIGHTS.is_file():
             layout = load_layout_net(layout_ckpt)
         return cls(load_object_net(object_ckpt), human, body_model_for(human.config),
-                   precision, layout)  # fmt: skip
+                   precision, layout, RefineConfig() if refine else None)  # fmt: skip
 
     def _autocast(self):
         return torch.autocast("cpu", torch.bfloat16, enabled=self.precision == "bf16")
@@ -276,13 +293,6 @@ class Reconstructor:
                 f"assumed: level, {DEFAULT_CAMERA_HEIGHT} m above the floor"
             )
         out_camera = Camera(K, width, height, world_from_camera)
-        if people:
-            t0 = time.perf_counter()
-            meta["consistency"] = self._consistency(
-                people, seen, people_cam, out_camera
-            )
-            stages["consistency"] = time.perf_counter() - t0
-
         scene_objects = []
         if objects:
             t0 = time.perf_counter()
@@ -291,6 +301,18 @@ class Reconstructor:
                 images, objects, boxes2d, people, person_masks, K, world_from_camera
             )
             stages["objects"] = time.perf_counter() - t0
+        if self.refine is not None and (humans or scene_objects):
+            t0 = time.perf_counter()
+            humans, scene_objects, people_cam = self._refined(
+                humans, scene_objects, people_cam, out_camera, meta
+            )
+            stages["refine"] = time.perf_counter() - t0
+        if people:
+            t0 = time.perf_counter()
+            meta["consistency"] = self._consistency(
+                people, seen, people_cam, out_camera
+            )
+            stages["consistency"] = time.perf_counter() - t0
         stages["total"] = time.perf_counter() - start
         meta["seconds"] = {k: round(v, 4) for k, v in stages.items()}
         return Scene(out_camera, scene_objects, humans, meta=meta, layout=layout)
@@ -387,10 +409,46 @@ class Reconstructor:
                 crops, occlusion, boxes2d, categories, frames, intrinsics, poses
             )
         boxes = decode_boxes(pred.float(), boxes2d, categories, intrinsics, poses)
-        out = []
-        for k, obj in enumerate(objects):
-            box = boxes[k]
-            piece = template_furniture(obj.category, box.size.double().numpy())
-            params = {**piece.params(), "template": True}
-            out.append(SceneObject(obj.category, box, obj.box2d, params=params))
-        return out
+        return [furnished(o.category, boxes[k], o.box2d) for k, o in enumerate(objects)]
+
+    def _refined(self, humans, scene_objects, people_cam, camera: Camera, meta: dict):
+        """The people, objects and camera-frame bodies after the joint
+        refinement; its terms before and after go into ``meta["refine"]``."""
+        if people_cam is None:
+            vertices = torch.zeros(0, int(self.body.faces.max()) + 1, 3)
+            joints = torch.zeros(0, 1, 3)
+        else:
+            vertices, joints = people_cam
+        count = len(humans)
+        boxes = (
+            Box3D.stack([o.box for o in scene_objects])
+            if scene_objects
+            else (
+                Box3D(torch.zeros(0, 3), torch.ones(0, 3), torch.eye(3).expand(0, 3, 3))
+            )
+        )
+        result = refine_scene(
+            camera.to_world(vertices.reshape(-1, 3)).view(vertices.shape),
+            camera.to_world(joints.reshape(-1, 3)).view(joints.shape),
+            torch.stack([h.box2d for h in humans]) if count else torch.zeros(0, 4),
+            self.body.segments, boxes, PartLayout.from_objects(scene_objects),
+            torch.stack([o.box2d for o in scene_objects]) if scene_objects
+            else torch.zeros(0, 4),
+            camera.K, camera.world_from_camera, (camera.width, camera.height),
+            self.refine,
+        )  # fmt: skip
+        meta["refine"] = {
+            k: {"before": a, "after": b} for k, (a, b) in result.energy.items()
+        }
+        humans = [
+            dataclasses.replace(h, transl=h.transl + result.translation[p].to(h.transl))
+            for p, h in enumerate(humans)
+        ]
+        if people_cam is not None:
+            offset = result.translation @ camera.world_from_camera[:3, :3].float()
+            people_cam = (vertices + offset[:, None], joints + offset[:, None])
+        scene_objects = [
+            furnished(o.category, result.objects[k], o.box2d)
+            for k, o in enumerate(scene_objects)
+        ]
+        return humans, scene_objects, people_cam

@@ -24,6 +24,7 @@ from humanscene.constants import (
     BODY_MODELS,
     BOX2D_SLACK_PX,
     MAX_IMAGE_SIDE,
+    OBJECT_CATEGORIES,
     ROTATION_ATOL,
 )
 from humanscene.errors import SceneFormatError
@@ -300,8 +301,11 @@ class SceneObject:
     params: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.category, str) or not self.category:
-            raise SceneFormatError("category must be a non-empty string")
+        if self.category not in OBJECT_CATEGORIES:
+            raise SceneFormatError(
+                f"category must be one of {', '.join(OBJECT_CATEGORIES)}; "
+                f"got {self.category!r}"
+            )
         self.box = _object_box(self.box)
         self.box2d = _box2d(self.box2d, "box2d", None, None)
         if self.mask is not None:

@@ -143,6 +143,20 @@ def test_object_boxes_become_gravity_aligned(prox_root, smplx_body):
     assert torch.allclose(sofa.box.center, torch.tensor([0.5, 2.5, 0.4]))
 
 
+def test_object_classes_map_onto_ours_and_others_are_left_out(prox_root, smplx_body):
+    root, _ = prox_root
+    path = root / "bbox3d" / RECORDING / "bbox3d.json"
+    (sofa,) = json.loads(path.read_text())
+    objects = [sofa, {**sofa, "class": "Night_Stand"}, {**sofa, "category": "lamp"}]
+    objects[1].pop("category")
+    path.write_text(json.dumps(objects))
+    try:
+        scene = ProxDataset(root, smplx_body)[0].scene
+    finally:
+        path.write_text(json.dumps([sofa]))  # the module's tree as it was
+    assert [o.category for o in scene.objects] == ["sofa", "cabinet"]
+
+
 def test_bad_trees_give_clear_errors(tmp_path, prox_root, smplx_body):
     with pytest.raises(InputError, match="no recordings/ folder"):
         ProxDataset(tmp_path, smplx_body)

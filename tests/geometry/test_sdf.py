@@ -50,6 +50,18 @@ def test_box_distance_is_batched_and_differentiable(rng):
     assert torch.isfinite(points.grad).all()
 
 
+def test_one_box_list_takes_the_matrix_product_path_with_the_same_result(rng):
+    points = torch.randn(50, 3, generator=rng, dtype=torch.float64)
+    boxes = Box3D.from_yaw(
+        torch.randn(6, 3, generator=rng, dtype=torch.float64),
+        torch.rand(6, 3, generator=rng, dtype=torch.float64) + 0.2,
+        torch.rand(6, generator=rng, dtype=torch.float64) * 6,
+    )
+    fast = box_signed_distance(points, boxes)
+    general = box_signed_distance(points[None], boxes[None])[0]  # the batched path
+    assert torch.allclose(fast, general, atol=1e-12)
+
+
 def test_mesh_distance_matches_the_analytic_box(rng):
     points = (torch.rand(2000, 3, generator=rng, dtype=torch.float64) - 0.5) * 2
     box = Box3D.from_yaw(

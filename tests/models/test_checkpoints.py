@@ -7,6 +7,7 @@ from humanscene.models.checkpoints import (
     load_human_net,
     load_layout_net,
     load_object_net,
+    load_weights_into,
     save_network,
 )
 from humanscene.models.object_net import build_object_net
@@ -48,3 +49,17 @@ def test_wrong_files_name_the_file_and_the_network(tmp_path):
     save_network(broken, config, tmp_path / "diverged.pt")
     with pytest.raises(InputError, match="diverged.pt: its weights hold NaN"):
         load_object_net(tmp_path / "diverged.pt")
+
+
+def test_fine_tuning_starts_from_the_weights_of_a_file(tmp_path):
+    config = ObjectNetConfig(backbone="resnet18", crop_size=64)
+    torch.manual_seed(0)
+    trained = build_object_net(config)
+    save_network(trained, config, tmp_path / "objectnet.pt")
+    torch.manual_seed(1)
+    fresh = load_weights_into(build_object_net(config), tmp_path / "objectnet.pt")
+    for name, value in trained.state_dict().items():
+        assert torch.equal(fresh.state_dict()[name], value), name
+    other = build_object_net(ObjectNetConfig(backbone="resnet34", crop_size=64))
+    with pytest.raises(InputError, match="objectnet.pt: its weights do not fit"):
+        load_weights_into(other, tmp_path / "objectnet.pt")

@@ -110,3 +110,36 @@ def test_the_shuffle_of_an_epoch_depends_on_the_seed_and_epoch_alone():
     again = EpochShuffle(20, seed=3)
     again.set_epoch(1)
     assert list(again) == second
+
+
+def test_sigterm_stops_training_like_ctrl_c(synth_root, tmp_path, capsys):
+    """SIGTERM in the second epoch: exit 143, the first epoch's checkpoint
+    kept and no model written; --resume then finishes the run."""
+    import os
+    import signal
+
+    from humanscene.cli import main
+    from humanscene.train.object import ObjectModule
+
+    step = ObjectModule.training_step
+
+    def terminated(self, batch, index):
+        if self.current_epoch == 1:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return step(self, batch, index)
+
+    args = ["train", "object", "--data", str(synth_root), "--out", str(tmp_path)]
+    for setting in ["model.backbone=resnet18", "model.crop_size=64", "precision=32",
+                    "batch_size=3", "epochs=2"]:  # fmt: skip
+        args += ["--set", setting]
+    ObjectModule.training_step = terminated
+    try:
+        assert main(args) == 143
+    finally:
+        ObjectModule.training_step = step
+    assert "humanscene: terminated" in capsys.readouterr().err
+    assert (tmp_path / "checkpoints" / "last.ckpt").exists()
+    assert not (tmp_path / "objectnet.pt").exists()
+    assert signal.getsignal(signal.SIGTERM) is not None
+    assert main(args + ["--resume"]) == 0
+    assert (tmp_path / "objectnet.pt").exists()

@@ -20,7 +20,8 @@ a VPoser ``pose_embedding`` must be decoded to ``body_pose`` first.
 ``bbox3d.json`` holds a list of objects ``{"category" (or "class"), "centroid"
 (3,), "basis" (3, 3; rows are the box axes), "coeffs" (3,; half sizes)}`` in the
 world frame (Total3D's box parameterisation); the box axis closest to the world
-z becomes the box's z axis and the box is made gravity-aligned.
+z becomes the box's z axis and the box is made gravity-aligned. Categories
+are NYU-40 names (Total3D's) mapped onto ours; other classes are left out.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import numpy as np
 import torch
 
 from humanscene.body.smplx_body import human_from_smpl
+from humanscene.constants import NYU40_CATEGORIES
 from humanscene.data.images import read_rgb
 from humanscene.data.synth import FrameSample
 from humanscene.errors import InputError
@@ -234,9 +236,10 @@ class ProxDataset(torch.utils.data.Dataset):
                     f"{path}: object {i} needs category, centroid, basis and "
                     f"coeffs ({error})"
                 ) from None
+            ours = NYU40_CATEGORIES.get(str(category).lower())
             box2d = self._image_box(box.corners(), BOX_FACES, camera)
-            if box2d is not None:
-                objects.append(SceneObject(str(category), box, box2d))
+            if ours is not None and box2d is not None:
+                objects.append(SceneObject(ours, box, box2d))
         return objects
 
     @staticmethod

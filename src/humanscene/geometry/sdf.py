@@ -13,6 +13,11 @@ from humanscene.geometry.boxes import Box3D
 
 def _to_box_frame(points: Tensor, boxes: Box3D) -> Tensor:
     """Points (..., N, 3) in the frames of boxes (..., M): (..., N, M, 3)."""
+    if points.dim() == 2 and boxes.center.dim() == 2:  # one matrix product
+        count = boxes.center.shape[0]
+        axes = boxes.rotation.permute(1, 0, 2).reshape(3, 3 * count)
+        shift = (boxes.center[:, None, :] @ boxes.rotation)[:, 0, :]
+        return (points @ axes).view(-1, count, 3) - shift
     offset = points[..., :, None, :] - boxes.center[..., None, :, :]
     return (offset[..., None, :] @ boxes.rotation[..., None, :, :, :])[..., 0, :]
 

@@ -71,6 +71,23 @@ def load_network(path: str | Path, config_cls, build: Callable, what: str):
     return net.eval()
 
 
+def load_weights_into(net: nn.Module, path: str | Path) -> nn.Module:
+    """``net`` with the weights of the network file ``path`` (fine-tuning's
+    start); the file must hold the same architecture. Errors name the file."""
+    path = Path(path)
+    data = (
+        load_compact(path) if path.suffix == ".safetensors" else read_torch_file(path)
+    )
+    try:
+        net.load_state_dict(data["state_dict"])  # copies cast to net's dtypes
+    except (KeyError, TypeError, RuntimeError, ValueError) as error:
+        raise InputError(
+            f"{path}: its weights do not fit the configured network (set the "
+            f"model settings it was trained with; {str(error)[:300]})"
+        ) from None
+    return net
+
+
 def load_object_net(path: str | Path | None = None) -> ObjectNet:
     """An ObjectNet saved with its config; the shipped weights when ``path`` is None."""
     path = shipped(OBJECT_WEIGHTS) if path is None else path

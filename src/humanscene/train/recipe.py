@@ -28,7 +28,7 @@ from humanscene.data.frames import ObjectFrames, frame_loader
 from humanscene.errors import InputError
 from humanscene.files import read_torch_file, write_atomic
 from humanscene.graph.scene_graph import degree_histogram, frame_graphs
-from humanscene.models.checkpoints import save_network
+from humanscene.models.checkpoints import load_weights_into, save_network
 from humanscene.train.adversarial import AdversarialModule
 
 
@@ -141,6 +141,8 @@ def run_training(
     val = module_class.FRAMES(data, "val", body, method)
     deg = training_degrees(train, config) if config.gan else None
     module = module_class(config, body, deg)
+    if config.init and last is None:
+        load_weights_into(module.net, config.init)
     save_config(config, out / "config.json")
     trainer = make_trainer(out, config, len(train) // config.batch_size, progress)
     try:

@@ -1,0 +1,238 @@
+"""A fast joint refinement of a reconstructed frame (docs/spec.md §13).
+
+A few dozen Adam steps, all people and objects at once, over each person's
+root position and each object's centre, yaw and size (log scale), minimising
+
+- body vertices inside the furniture's parts or below the floor,
+- contact gaps: each contact segment's nearest vertex pulled onto the nearest
+  surface by a robust (Geman-McClure) term, so only segments already near a
+  surface move to it (PROX's contact term, per segment),
+- objects overlapping one another, and objects' bottoms off the floor,
+- disagreement with the image: each person's projected joints against where
+  the network put them, each object's projected box against its 2D box,
+- the distance from the networks' output.
+
+The bodies move rigidly (their pose and shape are kept), so no body-model
+call is needed per step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from humanscene.constants import CONTACT_SEGMENTS
+from humanscene.geometry.boxes import Box3D
+from humanscene.geometry.rotations import rotation_z
+from humanscene.geometry.transforms import project, world_to_camera
+from humanscene.physics.terms import (
+    PartLayout,
+    objects_overlap,
+    off_floor,
+    other_objects,
+    penetration,
+    robust_gap,
+    scene_distance,
+)
+
+SEGMENT_SAMPLES = 100  # vertices per contact segment in the contact term
+
+
+@dataclass
+class RefineConfig:
+    """Steps, step size and the weights of the terms (docs/spec.md §13)."""
+
+    steps: int = 30
+    """Adam steps."""
+    lr: float = 0.01
+    """Adam step size (metres, radians and log-size units alike), falling
+    linearly to a tenth over the steps."""
+    body_vertices: int = 800
+    """Spread body vertices in the penetration term (plus contact vertices)."""
+    contact_sigma: float = 0.05
+    """Reach of the robust contact term, metres."""
+    contact_depth: float = 0.005
+    """How far into a surface contact goes, free of the penetration term."""
+    penetration: float = 100.0
+    contact: float = 1.0
+    overlap: float = 100.0
+    floor: float = 1000.0
+    person_image: float = 1000.0
+    object_image: float = 10.0
+    person_move: float = 0.15
+    """Prior scales: metres a person's root, an object's centre moves, radians
+    an object turns, log-size it grows, for a unit of cost."""
+    object_move: float = 0.15
+    object_turn: float = 0.2
+    object_grow: float = 0.1
+
+
+@dataclass
+class Refined:
+    """What the refinement changed and what it reached.
+
+    Attributes:
+        translation: (P, 3) world offsets of the people.
+        objects: the refined object boxes (M,).
+        energy: the terms before and after, by name.
+    """
+
+    translation: Tensor
+    objects: Box3D
+    energy: dict[str, tuple[float, float]]
+
+
+def _sampled(count: int, vertices: int, segments: dict[str, Tensor]) -> Tensor:
+    """Indices of about ``count`` spread vertices and up to ``SEGMENT_SAMPLES``
+    of each contact segment's."""
+    spread = torch.arange(0, vertices, max(1, vertices // count))
+    parts = [v[:: max(1, len(v) // SEGMENT_SAMPLES)] for v in segments.values()]
+    return torch.unique(torch.cat([spread, *parts]))
+
+
+def _segment_rows(sampled: Tensor, segments: dict[str, Tensor]) -> Tensor:
+    """(7, S): per segment, rows of ``sampled`` that hold its vertices
+    (repeated to one length)."""
+    position = torch.full((int(sampled.max()) + 1,), -1, dtype=torch.long)
+    position[sampled] = torch.arange(len(sampled))
+    rows = []
+    for name in CONTACT_SEGMENTS:
+        index = segments[name]
+        index = position[index[index < len(position)]]
+        rows.append(index[index >= 0])
+    longest = max(len(r) for r in rows)
+    return torch.stack([r[torch.arange(longest) % len(r)] for r in rows])
+
+
+def _parts_near(parts: Box3D, body: Tensor, reach: float = 0.5) -> Tensor:
+    """(K,) bool: the parts within ``reach`` of the bodies' bounding box (the
+    only ones a body can touch within the refinement's moves)."""
+    if body.numel() == 0:
+        return torch.zeros(len(parts), dtype=torch.bool)
+    low = body.reshape(-1, 3).amin(0) - reach
+    high = body.reshape(-1, 3).amax(0) + reach
+    corners = parts.corners()  # (K, 8, 3)
+    return ((corners.amax(1) >= low) & (corners.amin(1) <= high)).all(-1)
+
+
+def _image_box(corners_cam: Tensor, K: Tensor, width: int, height: int) -> Tensor:
+    """(M, 4) the 2D boxes of projected corners (M, 8, 3), clipped to the image."""
+    uv = project(corners_cam, K)
+    low, high = uv.amin(dim=-2), uv.amax(dim=-2)
+    limit = torch.tensor([width, height], dtype=uv.dtype)
+    return torch.cat(
+        [low.clamp(min=0).minimum(limit), high.clamp(min=0).minimum(limit)], -1
+    )
+
+
+def refine_scene(
+    vertices: Tensor,
+    joints: Tensor,
+    person_boxes: Tensor,
+    segments: dict[str, Tensor],
+    objects: Box3D,
+    layout: PartLayout,
+    object_boxes: Tensor,
+    K: Tensor,
+    world_from_camera: Tensor,
+    size: tuple[int, int],
+    config: RefineConfig | None = None,
+) -> Refined:
+    """Refine people (P) and objects (M) of one frame together.
+
+    Args:
+        vertices: (P, V, 3) bodies, world frame. joints: (P, J, 3).
+        person_boxes: (P, 4) their 2D boxes (to scale the image term).
+        segments: the body model's contact segments (vertex indices).
+        objects: (M,) gravity-aligned world boxes; layout: their parts.
+        object_boxes: (M, 4) their 2D boxes.
+        K: (3, 3). world_from_camera: (4, 4). size: (width, height).
+    """
+    config = config or RefineConfig()
+    width, height = size
+    count, objects_count = len(vertices), len(objects)
+    sampled = _sampled(config.body_vertices, vertices.shape[1], segments)
+    body = vertices[:, sampled].float().detach()
+    rows = _segment_rows(sampled, segments)
+    joints = joints.float().detach()
+    K, pose = K.float(), world_from_camera.float()
+    uv0 = project(world_to_camera(joints, pose), K)
+    person_scale = (person_boxes[:, 2:] - person_boxes[:, :2]).amax(-1).float()
+    center0, size0 = objects.center.float().detach(), objects.size.float().detach()
+    yaw0 = objects.yaw.float().detach()
+    diagonal = float((width**2 + height**2) ** 0.5)
+    in_front = (
+        (world_to_camera(objects.corners().float(), pose)[..., 2] > 0.05).all(-1)
+        if objects_count
+        else torch.zeros(0, dtype=torch.bool)
+    )
+
+    other = other_objects(layout.owner)
+    near = _parts_near(layout.boxes(objects.to(torch.float32)), body)
+    move = torch.zeros(count, 3, requires_grad=True)
+    shift = torch.zeros(objects_count, 3, requires_grad=True)
+    turn = torch.zeros(objects_count, requires_grad=True)
+    grow = torch.zeros(objects_count, 3, requires_grad=True)
+
+    def terms() -> dict[str, Tensor]:
+        boxes = Box3D(center0 + shift, size0 * grow.exp(), rotation_z(yaw0 + turn))
+        parts = layout.boxes(boxes) if objects_count else None
+        out = {}
+        if count:
+            points = body + move[:, None, :]
+            distance = scene_distance(points, parts[near] if objects_count else None)
+            nearest = distance[:, rows].amin(-1)  # (P, 7)
+            uv = project(world_to_camera(joints + move[:, None, :], pose), K)
+            drift = (uv - uv0) / person_scale[:, None, None]
+            out["penetration"] = (
+                config.penetration * penetration(distance, config.contact_depth).sum()
+            )
+            out["contact"] = (
+                config.contact
+                * robust_gap(nearest + config.contact_depth, config.contact_sigma).sum()
+            )
+            out["person_image"] = (
+                config.person_image * drift.square().mean((1, 2)).sum()
+            )
+            out["person_move"] = (move / config.person_move).square().sum()
+        if objects_count:
+            corners = world_to_camera(boxes.corners(), pose)
+            box2d = _image_box(corners, K, width, height)
+            error = torch.nn.functional.smooth_l1_loss(
+                box2d / diagonal, object_boxes.float() / diagonal,
+                reduction="none", beta=0.01,
+            ).sum(-1)  # fmt: skip
+            out["overlap"] = config.overlap * objects_overlap(parts, other)
+            out["floor"] = config.floor * off_floor(boxes)
+            out["object_image"] = config.object_image * (error * in_front).sum()
+            out["object_move"] = (
+                (shift / config.object_move).square().sum()
+                + (turn / config.object_turn).square().sum()
+                + (grow / config.object_grow).square().sum()
+            )
+        return out
+
+    variables = [move, shift, turn, grow]
+    if not count and not objects_count:
+        return Refined(move.detach(), objects, {})
+    optimiser = torch.optim.Adam(variables, lr=config.lr)
+    schedule = torch.optim.lr_scheduler.LinearLR(  # fine last steps to settle
+        optimiser, 1.0, 0.1, total_iters=config.steps
+    )
+    with torch.enable_grad():
+        before = {k: float(v.detach()) for k, v in terms().items()}
+        for _ in range(config.steps):
+            optimiser.zero_grad(set_to_none=True)
+            total = sum(terms().values())
+            total.backward()
+            optimiser.step()
+            schedule.step()
+        after = {k: float(v.detach()) for k, v in terms().items()}
+    refined = Box3D(
+        center0 + shift.detach(), size0 * grow.detach().exp(),
+        rotation_z(yaw0 + turn.detach()),
+    )  # fmt: skip
+    energy = {k: (round(before[k], 5), round(after[k], 5)) for k in before}
+    return Refined(move.detach(), refined, energy)

@@ -1,0 +1,114 @@
+"""Differentiable physical terms (docs/spec.md §13), closed form and batched.
+
+Furniture is the union of its parts' boxes (a template piece's parts, kept as
+fractions of the object's box so they follow its size); the floor is the
+plane z = ``floor_z``, solid below. Distances are metres, positive outside.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from humanscene.geometry.boxes import CORNER_SIGNS, Box3D
+from humanscene.geometry.sdf import box_signed_distance
+
+
+@dataclass
+class PartLayout:
+    """Where each object's parts sit in its box.
+
+    Attributes:
+        owner: (K,) the object each part belongs to.
+        center: (K, 3) part centres over the object's size (object frame).
+        size: (K, 3) part sizes over the object's size.
+    """
+
+    owner: Tensor
+    center: Tensor
+    size: Tensor
+
+    @classmethod
+    def from_objects(cls, objects: Sequence) -> PartLayout:
+        """From scene objects' ``params["parts"]``; an object without parts
+        is one part filling its box."""
+        owner, center, size = [], [], []
+        for k, obj in enumerate(objects):
+            extent = obj.box.size.double()
+            parts = (obj.params or {}).get("parts") or [
+                {"center": [0.0, 0.0, 0.0], "size": extent.tolist()}
+            ]
+            for part in parts:
+                owner.append(k)
+                center.append(
+                    torch.tensor(part["center"], dtype=torch.float64) / extent
+                )
+                size.append(torch.tensor(part["size"], dtype=torch.float64) / extent)
+        if not owner:
+            empty = torch.zeros(0, 3, dtype=torch.float64)
+            return cls(torch.zeros(0, dtype=torch.long), empty, empty)
+        return cls(torch.tensor(owner), torch.stack(center), torch.stack(size))
+
+    def boxes(self, objects: Box3D) -> Box3D:
+        """The parts as world boxes (K,) of objects (M,)."""
+        size = objects.size[self.owner]
+        rotation = objects.rotation[self.owner]
+        local = (self.center.to(size) * size)[..., None]
+        center = objects.center[self.owner] + (rotation @ local)[..., 0]
+        return Box3D(center, self.size.to(size) * size, rotation)
+
+
+def scene_distance(points: Tensor, parts: Box3D | None, floor_z: float = 0.0) -> Tensor:
+    """Signed distance of points (..., N, 3) to the parts (K,) and the floor:
+    (..., N)."""
+    distance = points[..., 2] - floor_z
+    if parts is not None and len(parts):
+        to_parts = box_signed_distance(points.reshape(-1, 3), parts).amin(dim=-1)
+        distance = torch.minimum(distance, to_parts.view(distance.shape))
+    return distance
+
+
+def penetration(distance: Tensor, tolerance: float = 0.0) -> Tensor:
+    """Sum of squared depths beyond ``tolerance`` over the last dimension."""
+    return (-(distance + tolerance)).clamp_min(0).square().sum(dim=-1)
+
+
+def robust_gap(distance: Tensor, sigma: float) -> Tensor:
+    """Geman-McClure ``d^2 / (d^2 + sigma^2)``: pulls what is near, ignores
+    what is far (PROX's contact term)."""
+    squared = distance.square()
+    return squared / (squared + sigma**2)
+
+
+def part_samples(parts: Box3D, shrink: float = 0.9) -> Tensor:
+    """(K, 9, 3): each part's centre and its corners pulled in by ``shrink``."""
+    local = torch.cat([torch.zeros(1, 3), CORNER_SIGNS * shrink / 2]).to(parts.size)
+    offsets = local * parts.size[:, None, :]
+    return offsets @ parts.rotation.transpose(-1, -2) + parts.center[:, None, :]
+
+
+def other_objects(owner: Tensor, samples: int = 9) -> Tensor:
+    """(K * samples, K) bool: whether each sample point's part and each part
+    belong to different objects (for :func:`objects_overlap`)."""
+    return owner.repeat_interleave(samples)[:, None] != owner[None, :]
+
+
+def objects_overlap(parts: Box3D, other: Tensor) -> Tensor:
+    """Sum of squared depths of each part's sample points inside the parts of
+    the other objects (0 when no two objects overlap); ``other`` from
+    :func:`other_objects`."""
+    if len(parts) == 0:
+        return parts.size.new_zeros(())
+    points = part_samples(parts)  # (K, 9, 3)
+    distance = box_signed_distance(points.reshape(-1, 3), parts)  # (K*9, K)
+    depth = (-distance).clamp_min(0).square() * other
+    return depth.amax(dim=-1).sum()
+
+
+def off_floor(objects: Box3D, floor_z: float = 0.0) -> Tensor:
+    """Sum of squared heights of the objects' bottoms over (or under) the floor."""
+    bottom = objects.center[:, 2] - objects.size[:, 2] / 2
+    return (bottom - floor_z).square().sum()

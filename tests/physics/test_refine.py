@@ -1,0 +1,57 @@
+import torch
+
+from humanscene.constants import CONTACT_SEGMENTS
+from humanscene.geometry.boxes import Box3D
+from humanscene.geometry.transforms import project, world_to_camera
+from humanscene.physics.refine import refine_scene
+from humanscene.physics.terms import PartLayout, scene_distance
+
+K = torch.tensor([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+# a camera 1.5 m up at the origin, level, looking along +y
+POSE = torch.tensor([[1.0, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 1.5], [0, 0, 0, 1]])
+
+
+def standing_body(sunk: float) -> tuple[torch.Tensor, dict]:
+    """A 0.3 x 0.2 x 1.7 m column of points 3 m in front, its feet ``sunk``
+    below the floor; the segments are slices of it."""
+    grid = torch.stack(torch.meshgrid(
+        torch.linspace(-0.15, 0.15, 6), torch.linspace(-0.1, 0.1, 4),
+        torch.linspace(0, 1.7, 30), indexing="ij"), -1).reshape(-1, 3)  # fmt: skip
+    body = grid + torch.tensor([0.0, 3.0, -sunk])
+    order = body[:, 2].argsort()
+    segments = {name: order[: 40] if "Leg" in name else order[-40:]
+                for name in CONTACT_SEGMENTS}  # fmt: skip
+    return body[None], segments
+
+
+def test_a_sunk_body_and_a_floating_chair_come_to_the_floor(chair):
+    body, segments = standing_body(sunk=0.06)
+    objects = [chair(1.5, z=0.44 + 0.12)]
+    boxes = Box3D.stack([o.box for o in objects])
+    grounded = world_to_camera(chair(1.5).box.corners(), POSE)
+    box2d = torch.cat([project(grounded, K).amin(0), project(grounded, K).amax(0)])
+    joints = body[:, ::20]
+    result = refine_scene(
+        body, joints, torch.tensor([[200.0, 100, 300, 460]]), segments, boxes,
+        PartLayout.from_objects(objects), box2d[None],
+        K, POSE, (640, 480),
+    )  # fmt: skip
+    lowest = float((body + result.translation[:, None])[..., 2].min())
+    assert -0.02 < lowest < 0.01  # on the floor, within the contact depth
+    bottom = float(result.objects.center[0, 2] - result.objects.size[0, 2] / 2)
+    assert abs(bottom) < 0.02
+    assert result.energy["penetration"][1] < 0.1 * result.energy["penetration"][0]
+    assert result.energy["floor"][1] < 0.1 * result.energy["floor"][0]
+    moved = body + result.translation[:, None]
+    parts = PartLayout.from_objects(objects).boxes(result.objects)
+    assert float(scene_distance(moved[0], parts).min()) > -0.02
+
+
+def test_nothing_to_refine_is_no_change():
+    body, segments = standing_body(sunk=0.0)
+    empty = Box3D(torch.zeros(0, 3), torch.ones(0, 3), torch.eye(3).expand(0, 3, 3))
+    result = refine_scene(
+        body[:0], body[:0, :5], torch.zeros(0, 4), segments, empty,
+        PartLayout.from_objects([]), torch.zeros(0, 4), K, POSE, (640, 480),
+    )  # fmt: skip
+    assert result.translation.shape == (0, 3) and len(result.objects) == 0

@@ -1,0 +1,54 @@
+import torch
+
+from humanscene.geometry.boxes import Box3D
+from humanscene.physics.terms import (
+    PartLayout,
+    objects_overlap,
+    off_floor,
+    other_objects,
+    penetration,
+    robust_gap,
+    scene_distance,
+)
+
+
+def test_parts_follow_their_object_box(chair):
+    objects = [chair(0.0), chair(2.0)]
+    layout = PartLayout.from_objects(objects)
+    boxes = Box3D.stack([o.box for o in objects])
+    parts = layout.boxes(boxes)
+    assert len(parts) == len(objects[0].params["parts"]) * 2
+    first = torch.tensor([p["center"] for p in objects[0].params["parts"]])
+    assert torch.allclose(parts.center[layout.owner == 0], first + boxes.center[0],
+                          atol=1e-6)  # fmt: skip
+    bigger = layout.boxes(Box3D(boxes.center, boxes.size * 2, boxes.rotation))
+    assert torch.allclose(bigger.size, parts.size * 2)
+
+
+def test_distances_see_the_floor_and_the_parts(chair):
+    objects = [chair(0.0)]
+    parts = PartLayout.from_objects(objects).boxes(objects[0].box[None])
+    seat = objects[0].params["parts"][0]
+    inside = torch.tensor([seat["center"]]) + objects[0].box.center
+    points = torch.cat([inside, torch.tensor([[5.0, 5, -0.1], [5.0, 5, 0.3]])])
+    distance = scene_distance(points, parts)
+    assert distance[0] < 0 and distance[1] == -0.1 and distance[2] > 0.29
+    assert float(penetration(distance)) > 0.01
+    assert float(penetration(distance[2:])) == 0
+
+
+def test_objects_overlap_only_with_others(chair):
+    apart = [chair(0.0), chair(2.0)]
+    layout = PartLayout.from_objects(apart)
+    parts = layout.boxes(Box3D.stack([o.box for o in apart]))
+    assert float(objects_overlap(parts, other_objects(layout.owner))) == 0
+    together = [chair(0.0), chair(0.1)]
+    parts = layout.boxes(Box3D.stack([o.box for o in together]))
+    assert float(objects_overlap(parts, other_objects(layout.owner))) > 0
+
+
+def test_the_floor_and_the_robust_gap(chair):
+    boxes = Box3D.stack([chair(0.0, z=0.54).box, chair(1.0).box])
+    assert abs(float(off_floor(boxes)) - 0.01) < 1e-6  # 10 cm over the floor
+    gap = robust_gap(torch.tensor([0.0, 0.05, 5.0]), 0.05)
+    assert gap[0] == 0 and abs(float(gap[1]) - 0.5) < 1e-6 and gap[2] > 0.99
