@@ -18,11 +18,15 @@ from humanscene.errors import InputError
 
 
 def run_validate(paths: Sequence[str]) -> int:
-    """Validate scene files; print one line per file. Returns the number of bad ones."""
+    """Validate scene files (``.glb``/``.gltf`` with the Khronos validator);
+    print one line per file. Returns the number of bad ones."""
     from humanscene.scene import Scene
 
     bad = 0
     for path in paths:
+        if Path(path).suffix.lower() in (".glb", ".gltf"):
+            bad += _validate_gltf(path)
+            continue
         try:
             scene = Scene.load(path)
         except InputError as error:
@@ -34,6 +38,25 @@ def run_validate(paths: Sequence[str]) -> int:
             f"{scene.camera.width}x{scene.camera.height})"
         )
     return bad
+
+
+def _validate_gltf(path: str) -> int:
+    """1 when the Khronos validator finds errors in the file, else 0."""
+    from humanscene.gltf import gltf_summary, validate_gltf
+
+    if not Path(path).is_file():
+        print(f"invalid: {path}: no such file", file=sys.stderr)
+        return 1
+    try:
+        report = validate_gltf(path)
+    except InputError as error:
+        print(f"invalid: {error}", file=sys.stderr)
+        return 1
+    errors = report["issues"]["numErrors"]
+    verdict = "invalid" if errors else "ok"
+    print(f"{verdict}: {path} (glTF: {gltf_summary(report)})",
+          file=sys.stderr if errors else sys.stdout)  # fmt: skip
+    return int(errors > 0)
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -385,10 +408,16 @@ def build_parser() -> argparse.ArgumentParser:
         "from one RGB image.",
     )
     parser.add_argument("--version", action="version", version=__version__)
+    parser.add_argument(
+        "-v", "--verbose", action="store_true",
+        help="also show the frameworks' own log lines and deprecation warnings",
+    )  # fmt: skip
     commands = parser.add_subparsers(dest="command", required=True)
 
-    validate = commands.add_parser("validate", help="check scene.json files")
-    validate.add_argument("paths", nargs="+", metavar="SCENE_JSON")
+    validate = commands.add_parser(
+        "validate", help="check scene.json files (and .glb with the glTF validator)"
+    )
+    validate.add_argument("paths", nargs="+", metavar="SCENE_JSON|GLB")
     validate.set_defaults(handler=lambda args: 1 if run_validate(args.paths) else 0)
 
     synth = commands.add_parser(
@@ -571,6 +600,10 @@ class _Termination:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if not args.verbose:
+        from humanscene.quiet import quiet_frameworks
+
+        quiet_frameworks()
     termination = _Termination()
     previous = signal.signal(signal.SIGTERM, termination)
     try:

@@ -18,6 +18,8 @@ from humanscene.render.views import overlay, scene_meshes, top_side_views
 from humanscene.scene import Scene
 
 FLOOR_MARGIN = 0.5  # metres of floor around the meshes in scene.glb
+FLOOR_COLOR = (0.75, 0.73, 0.70)
+WALL_COLOR = (0.88, 0.87, 0.85)
 
 
 def png_bytes(image: np.ndarray) -> bytes:
@@ -27,22 +29,32 @@ def png_bytes(image: np.ndarray) -> bytes:
     return buffer.getvalue()
 
 
-def glb_bytes(meshes, layout=None) -> bytes:
-    """A binary glTF of render meshes (their colours as vertex colours) and a
-    floor under them (z = 0); with a ``layout`` box, its floor and its four
-    walls instead."""
-    scene = trimesh.Scene()
-    for i, mesh in enumerate(meshes):
-        colour = np.append(np.clip(mesh.color, 0, 1) * 255, 255).astype(np.uint8)
-        scene.add_geometry(
-            trimesh.Trimesh(
-                mesh.vertices,
-                mesh.faces,
-                vertex_colors=np.tile(colour, (len(mesh.vertices), 1)),
-                process=False,
-            ),
-            node_name=f"mesh_{i}",
+def _part(vertices, faces, material: str, colour) -> trimesh.Trimesh:
+    """A mesh with a named PBR material of one colour (RGB in [0, 1])."""
+    rgba = [*np.clip(np.asarray(colour, float), 0, 1).tolist(), 1.0]
+    visual = trimesh.visual.TextureVisuals(
+        material=trimesh.visual.material.PBRMaterial(
+            name=material, baseColorFactor=rgba, metallicFactor=0.0,
+            roughnessFactor=0.9, doubleSided=True,
         )
+    )  # fmt: skip
+    return trimesh.Trimesh(vertices, faces, visual=visual, process=False)
+
+
+def glb_bytes(meshes, names: list[str] | None = None, layout=None) -> bytes:
+    """A binary glTF of render meshes, one named node each (``names``, e.g.
+    ``chair_0``, ``person_0``; the material is the name without its number)
+    and a floor under them (z = 0); with a ``layout`` box, its floor and its
+    four walls instead."""
+    names = names or [f"mesh_{i}" for i in range(len(meshes))]
+    scene = trimesh.Scene()
+    for mesh, name in zip(meshes, names, strict=True):
+        material = name.rsplit("_", 1)[0]
+        scene.add_geometry(
+            _part(mesh.vertices, mesh.faces, material, mesh.color),
+            node_name=name, geom_name=name,
+        )  # fmt: skip
+    quad = [[0, 1, 2], [0, 2, 3]]
     if layout is not None:
         corners = layout.corners().double().numpy()  # top face, then bottom
         top, bottom = corners[:4], corners[4:]
@@ -50,9 +62,9 @@ def glb_bytes(meshes, layout=None) -> bytes:
         for k in range(4):
             wall = np.stack([bottom[k], bottom[(k + 1) % 4], top[(k + 1) % 4], top[k]])
             scene.add_geometry(
-                trimesh.Trimesh(wall, [[0, 1, 2], [0, 2, 3]], process=False),
-                node_name=f"wall_{k}",
-            )
+                _part(wall, quad, "wall", WALL_COLOR),
+                node_name=f"wall_{k}", geom_name=f"wall_{k}",
+            )  # fmt: skip
     else:
         points = (
             np.concatenate([m.vertices for m in meshes]) if meshes else np.zeros((1, 3))
@@ -63,10 +75,15 @@ def glb_bytes(meshes, layout=None) -> bytes:
              [low[0], high[1], 0]]
         )  # fmt: skip
     scene.add_geometry(
-        trimesh.Trimesh(floor, [[0, 1, 2], [0, 2, 3]], process=False),
-        node_name="floor",
+        _part(floor, quad, "floor", FLOOR_COLOR), node_name="floor", geom_name="floor"
     )
     return scene.export(file_type="glb")
+
+
+def mesh_names(scene: Scene) -> list[str]:
+    """Node names of :func:`scene_meshes`' meshes: objects then people."""
+    objects = [f"{o.category}_{i}" for i, o in enumerate(scene.objects)]
+    return objects + [f"person_{j}" for j in range(len(scene.humans))]
 
 
 def export_scene(
@@ -80,7 +97,7 @@ def export_scene(
     out = Path(out)
     meshes = scene_meshes(scene, body)
     files = {
-        "scene.glb": glb_bytes(meshes, scene.layout),
+        "scene.glb": glb_bytes(meshes, mesh_names(scene), scene.layout),
         "views.png": png_bytes(top_side_views(scene, meshes)),
     }
     if image is not None:

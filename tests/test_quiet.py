@@ -1,0 +1,19 @@
+import logging
+import warnings
+
+from humanscene.quiet import quiet_frameworks
+
+
+def test_framework_chatter_is_kept_from_users():
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        quiet_frameworks()
+        warnings.warn(
+            "`torch.jit.script` is deprecated. Please switch",
+            FutureWarning,
+            stacklevel=1,
+        )
+        warnings.warn("ours stays", UserWarning, stacklevel=1)
+    assert [str(w.message) for w in seen] == ["ours stays"]
+    tips = logging.getLogger("lightning.pytorch.utilities.rank_zero")
+    assert not tips.isEnabledFor(logging.INFO) and tips.isEnabledFor(logging.WARNING)
