@@ -230,52 +230,62 @@ def run_eval_command(args: argparse.Namespace) -> int:
 
 
 def run_reconstruct_command(args: argparse.Namespace) -> int:
-    """``humanscene reconstruct IMAGE``: one photo to scene files."""
-    from humanscene.data.detections import Detections
+    """``humanscene reconstruct IMAGE|DIR|VIDEO``: photos to scene files."""
     from humanscene.data.images import read_rgb
     from humanscene.export import export_scene
     from humanscene.files import check_writable
     from humanscene.infer import Reconstructor
     from humanscene.scene import Camera, load_intrinsics
+    from humanscene.sequence import is_sequence, reconstruct_frame
 
-    image = read_rgb(args.image)
+    many = is_sequence(args.image)
+    image = None if many else read_rgb(args.image)
     check_writable(args.out)
-    height, width = image.shape[:2]
     camera, intrinsics = None, None
     if args.camera:
         camera, posed = Camera.read(args.camera)
-        _check_camera_size(camera, args.camera, args.image, width, height)
+        if image is not None:
+            _check_camera_size(camera, args.camera, args.image, *image.shape[1::-1])
         if not posed:  # intrinsics alone: the pose is estimated
             camera, intrinsics = None, camera.K
     elif args.intrinsics:
         intrinsics = load_intrinsics(args.intrinsics)
-    detections, found = Detections(), None
-    if args.detections is not None:
-        detections = Detections.load(args.detections, width, height)
-    if not detections.people:
-        from humanscene.data.detect import find_in_photo
-
-        seen, found = find_in_photo(image, furniture=args.detections is None)
-        detections.people = seen.people
-        if args.detections is None:
-            detections.objects = seen.objects
-        print(found)
-        if not detections.people and not detections.objects:
-            raise InputError(
-                f"{args.image}: no person or furniture found; give boxes in "
-                "--detections FILE (see the README)"
-            )
     reconstructor = Reconstructor.from_checkpoint(
         args.object_ckpt, args.human_ckpt, args.precision, refine=args.refine
     )
-    scene = reconstructor(image, detections, camera, intrinsics)
+    if many:
+        return _reconstruct_many(args, reconstructor, camera, intrinsics)
+    scene = reconstruct_frame(
+        reconstructor, image, args.image, args.detections, camera, intrinsics
+    )
+    if "detections" in scene.meta:
+        print(scene.meta["detections"])
     scene.image = str(Path(args.image).resolve())
-    if found is not None:
-        scene.meta["detections"] = found
     for path in export_scene(scene, image, args.out, reconstructor.body):
         print(path)
     for line in summary_lines(scene):
         print(line)
+    return 0
+
+
+def _reconstruct_many(args, reconstructor, camera, intrinsics) -> int:
+    from humanscene.sequence import INDEX, reconstruct_sequence
+
+    counts = reconstruct_sequence(
+        reconstructor, args.image, args.out, args.detections, camera, intrinsics
+    )
+    print(
+        f"{args.image}: {counts['frames']} frames; wrote {counts['written']} into "
+        f"{args.out}/frame_*/ ({INDEX} indexes them), {counts['skipped']} were "
+        f"there already, {counts['failed']} failed"
+    )
+    if counts["failed"]:
+        print(
+            f"humanscene: error: {counts['failed']} frames failed (their errors "
+            f"are in {args.out}/{INDEX}); fix them and run again to add them",
+            file=sys.stderr,
+        )
+        return 2
     return 0
 
 
@@ -507,11 +517,14 @@ def build_parser() -> argparse.ArgumentParser:
     reconstruct = commands.add_parser(
         "reconstruct", help="one image with its detections -> scene files"
     )
-    reconstruct.add_argument("image", help="an RGB image file")
+    reconstruct.add_argument(
+        "image", help="an RGB image file, a folder of them, or a video"
+    )
     reconstruct.add_argument(
         "--detections",
-        help="detections JSON (see README); without people in it, the person is "
-        "found with mediapipe (the detect extra)",
+        help="detections JSON (see README), or for a folder or video a folder of "
+        "NAME.json per frame; without people in it, people are found (NanoDet, "
+        "BlazePose); without it, the furniture too",
     )
     known = reconstruct.add_mutually_exclusive_group()
     known.add_argument(

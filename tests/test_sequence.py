@@ -1,0 +1,85 @@
+import json
+
+import numpy as np
+import pytest
+
+from humanscene.data.synth import SynthDataset
+from humanscene.errors import InputError
+from humanscene.sequence import INDEX, is_sequence, reconstruct_sequence
+
+
+@pytest.fixture(scope="module")
+def frames(synth_root):
+    """Two synthetic frames of one room: images, true detections, the camera."""
+    from humanscene.data.detections import Detections
+
+    data = SynthDataset(synth_root, "all")
+    samples = [data[0], data[1]]
+    detections = [Detections.from_scene(s.scene) for s in samples]
+    return samples, detections
+
+
+def write_detections(detections, path):
+    path.write_text(json.dumps({
+        "objects": [{"category": o.category, "box": o.box2d.tolist()}
+                    for o in detections.objects],
+        "people": [{"box": p.box2d.tolist()} for p in detections.people],
+    }))  # fmt: skip
+
+
+def test_a_folder_goes_frame_by_frame_and_resumes(frames, tiny_reconstructor, tmp_path):
+    from PIL import Image
+
+    samples, detections = frames
+    photos, boxes = tmp_path / "photos", tmp_path / "boxes"
+    photos.mkdir(), boxes.mkdir()
+    for k, (sample, found) in enumerate(zip(samples, detections, strict=True)):
+        Image.fromarray(sample.image.numpy()).save(photos / f"p{k}.png")
+        write_detections(found, boxes / f"p{k}.json")
+    (photos / "p2.png").write_text("not an image")
+    assert is_sequence(photos) and not is_sequence(photos / "p0.png")
+    out = tmp_path / "out"
+    camera = samples[0].scene.camera
+    counts = reconstruct_sequence(tiny_reconstructor, photos, out, str(boxes), camera)
+    assert counts == {"frames": 3, "written": 2, "skipped": 0, "failed": 1}
+    index = [json.loads(line) for line in (out / INDEX).read_text().splitlines()]
+    assert [e["name"] for e in index] == ["p0", "p1", "p2"]
+    assert "not a readable image" in index[2]["error"]
+    assert index[0]["people"] == 1 and (out / "frame_00001" / "scene.glb").is_file()
+    (photos / "p2.png").unlink()  # the bad one removed: nothing left to do
+    again = reconstruct_sequence(tiny_reconstructor, photos, out, str(boxes), camera)
+    assert again == {"frames": 2, "written": 0, "skipped": 2, "failed": 0}
+    assert len((out / INDEX).read_text().splitlines()) == 2
+
+
+def test_a_video_gives_a_scene_per_frame(frames, tiny_reconstructor, tmp_path):
+    import cv2
+
+    samples, detections = frames
+    image = samples[0].image.numpy()
+    video = tmp_path / "clip.avi"
+    height, width = image.shape[:2]
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 10,
+                             (width, height))  # fmt: skip
+    for _ in range(3):
+        writer.write(np.ascontiguousarray(image[..., ::-1]))
+    writer.release()
+    write_detections(detections[0], tmp_path / "det.json")
+    out = tmp_path / "out"
+    counts = reconstruct_sequence(
+        tiny_reconstructor, video, out, str(tmp_path / "det.json"),
+        samples[0].scene.camera,
+    )  # fmt: skip
+    assert counts["written"] == 3 and counts["failed"] == 0
+    names = [json.loads(x)["name"] for x in (out / INDEX).read_text().splitlines()]
+    assert names == ["frame_00000", "frame_00001", "frame_00002"]
+    lines = (out / INDEX).read_text().splitlines()
+    (out / INDEX).write_text("\n".join(lines[:2]) + "\n" + lines[2][:10])  # cut
+    again = reconstruct_sequence(
+        tiny_reconstructor, video, out, str(tmp_path / "det.json"),
+        samples[0].scene.camera,
+    )  # fmt: skip
+    assert again["written"] == 1 and again["skipped"] == 2
+    (tmp_path / "bad.avi").write_text("no video")
+    with pytest.raises(InputError, match="bad.avi: not a readable video"):
+        reconstruct_sequence(tiny_reconstructor, tmp_path / "bad.avi", out)
