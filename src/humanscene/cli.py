@@ -289,6 +289,23 @@ def _reconstruct_many(args, reconstructor, camera, intrinsics) -> int:
     return 0
 
 
+def run_view_command(args: argparse.Namespace) -> int:
+    """``humanscene view OUT``: the reconstruction in the browser until Ctrl-C."""
+    import time
+
+    from humanscene.view import serve
+
+    viewer = serve(args.folder, args.port)
+    print(f"viewing {args.folder} at {viewer.url} (Ctrl-C stops)", flush=True)
+    try:
+        while True:
+            time.sleep(1)
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        viewer.stop()
+
+
 def _check_camera_size(camera, path, image, width: int, height: int) -> None:
     if (camera.width, camera.height) != (width, height):
         raise InputError(
@@ -547,6 +564,14 @@ def build_parser() -> argparse.ArgumentParser:
     reconstruct.add_argument("--precision", choices=["bf16", "32"], default="bf16")
     _refine_flag(reconstruct)
     reconstruct.set_defaults(handler=run_reconstruct_command)
+
+    view = commands.add_parser(
+        "view", help="a reconstruction in an interactive 3D page in the browser"
+    )
+    view.add_argument("folder", help="a reconstruct --out folder (scene.json)")
+    view.add_argument("--port", type=int, default=8080, help="default 8080; "
+                      "the next free one when taken")  # fmt: skip
+    view.set_defaults(handler=run_view_command)
 
     demo = commands.add_parser(
         "demo", help="reconstruct an unseen synthetic room with the shipped weights"
