@@ -144,7 +144,7 @@ class Reconstructor:
     def _autocast(self):
         return torch.autocast("cpu", torch.bfloat16, enabled=self.precision == "bf16")
 
-    def _finder(self):
+    def pose_finder(self):
         """BlazePose, loaded on first use (None where mediapipe is missing and
         the HumanNet does not need it)."""
         if self._pose_finder is None:
@@ -160,7 +160,7 @@ class Reconstructor:
         """BlazePose in each person's box (:meth:`PoseFinder.in_box`): what
         HumanNet reads and the consistency scores compare with; None for a
         person it finds nothing in, or for all when it is unavailable."""
-        finder = self._finder()
+        finder = self.pose_finder()
         if finder is None:
             return [None] * len(people)
         return [finder.in_box(image, person.box2d) for person in people]

@@ -104,7 +104,9 @@ def reconstruct_frame(
     if detections is not None:
         given = Detections.load(detections, width, height)
     if not given.people:
-        seen, found = find_in_photo(image, furniture=detections is None)
+        seen, found = find_in_photo(
+            image, detections is None, reconstructor.pose_finder()
+        )
         given.people = seen.people
         if detections is None:
             given.objects = seen.objects

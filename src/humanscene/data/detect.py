@@ -15,6 +15,7 @@ synthetic person when a dataset is made, gets their keypoints).
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 from dataclasses import dataclass, replace
 
@@ -231,6 +232,12 @@ def detect_person(
     return None if found is None else detection_from_pose(found, width, height)
 
 
+@functools.cache
+def _nanodet() -> NanoDet:
+    """NanoDet, its graph read once per process."""
+    return NanoDet()
+
+
 def find_in_photo(
     image: np.ndarray, furniture: bool = True, finder: PoseFinder | None = None
 ) -> tuple[Detections, str]:
@@ -247,7 +254,7 @@ def find_in_photo(
         with PoseFinder() as own:
             return find_in_photo(image, furniture, own)
     height, width = image.shape[:2]
-    found = detections_from(NanoDet()(image), width, height)
+    found = detections_from(_nanodet()(image), width, height)
     people: list[Detection] = []
     for person in found.people:
         estimate = finder.in_box(image, person.box2d)
