@@ -83,3 +83,28 @@ def test_a_video_gives_a_scene_per_frame(frames, tiny_reconstructor, tmp_path):
     (tmp_path / "bad.avi").write_text("no video")
     with pytest.raises(InputError, match="bad.avi: not a readable video"):
         reconstruct_sequence(tiny_reconstructor, tmp_path / "bad.avi", out)
+
+
+def test_the_command_reconstructs_a_folder_and_names_its_failures(
+    frames, tiny_checkpoints, tmp_path, capsys
+):
+    from PIL import Image
+
+    from humanscene.cli import main
+
+    samples, detections = frames
+    photos, boxes = tmp_path / "photos", tmp_path / "boxes"
+    photos.mkdir(), boxes.mkdir()
+    Image.fromarray(samples[0].image.numpy()).save(photos / "a.png")
+    write_detections(detections[0], boxes / "a.json")
+    Image.new("RGB", (8, 8)).save(photos / "b.png")  # too small to reconstruct
+    camera = samples[0].scene.to_dict()["camera"]
+    (tmp_path / "camera.json").write_text(json.dumps(camera))
+    args = ["reconstruct", str(photos), "--detections", str(boxes), "--camera",
+            str(tmp_path / "camera.json"), "--out", str(tmp_path / "out"),
+            "--object-ckpt", str(tiny_checkpoints / "objectnet.pt"),
+            "--human-ckpt", str(tiny_checkpoints / "humannet.pt")]  # fmt: skip
+    assert main(args) == 2
+    out, err = capsys.readouterr()
+    assert "2 frames; wrote 1" in out and "1 failed" in out
+    assert "frame 1 (b)" in err and "1 frames failed" in err
