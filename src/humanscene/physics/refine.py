@@ -26,7 +26,8 @@ from torch import Tensor
 from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.rotations import rotation_z
-from humanscene.geometry.transforms import project, world_to_camera
+from humanscene.geometry.sdf import box_signed_distance
+from humanscene.geometry.transforms import invert_rigid, project, transform_points
 from humanscene.physics.terms import (
     PartLayout,
     objects_overlap,
@@ -34,10 +35,9 @@ from humanscene.physics.terms import (
     other_objects,
     penetration,
     robust_gap,
-    scene_distance,
 )
 
-SEGMENT_SAMPLES = 100  # vertices per contact segment in the contact term
+SEGMENT_SAMPLES = 60  # vertices per contact segment in the contact term
 
 
 @dataclass
@@ -49,7 +49,7 @@ class RefineConfig:
     lr: float = 0.01
     """Adam step size (metres, radians and log-size units alike), falling
     linearly to a tenth over the steps."""
-    body_vertices: int = 800
+    body_vertices: int = 500
     """Spread body vertices in the penetration term (plus contact vertices)."""
     contact_sigma: float = 0.05
     """Reach of the robust contact term, metres."""
@@ -158,19 +158,22 @@ def refine_scene(
     rows = _segment_rows(sampled, segments)
     joints = joints.float().detach()
     K, pose = K.float(), world_from_camera.float()
-    uv0 = project(world_to_camera(joints, pose), K)
+    view = invert_rigid(pose)  # camera from world, once
+    uv0 = project(transform_points(view, joints), K)
     person_scale = (person_boxes[:, 2:] - person_boxes[:, :2]).amax(-1).float()
     center0, size0 = objects.center.float().detach(), objects.size.float().detach()
     yaw0 = objects.yaw.float().detach()
     diagonal = float((width**2 + height**2) ** 0.5)
     in_front = (
-        (world_to_camera(objects.corners().float(), pose)[..., 2] > 0.05).all(-1)
+        (transform_points(view, objects.corners().float())[..., 2] > 0.05).all(-1)
         if objects_count
         else torch.zeros(0, dtype=torch.bool)
-    )
+    ).float()
 
-    other = other_objects(layout.owner)
+    layout = PartLayout(layout.owner, layout.center.float(), layout.size.float())
+    other = other_objects(layout.owner).float()
     near = _parts_near(layout.boxes(objects.to(torch.float32)), body)
+    near_count = int(near.sum())
     move = torch.zeros(count, 3, requires_grad=True)
     shift = torch.zeros(objects_count, 3, requires_grad=True)
     turn = torch.zeros(objects_count, requires_grad=True)
@@ -181,14 +184,19 @@ def refine_scene(
         parts = layout.boxes(boxes) if objects_count else None
         out = {}
         if count:
-            points = body + move[:, None, :]
-            distance = scene_distance(points, parts[near] if objects_count else None)
-            nearest = distance[:, rows].amin(-1)  # (P, 7)
-            uv = project(world_to_camera(joints + move[:, None, :], pose), K)
+            points = body + move[:, None, :]  # (P, N, 3)
+            floor = points[..., 2]  # height over the floor, (P, N)
+            depth = penetration(floor, config.contact_depth).sum()
+            nearest = floor[:, rows]  # (P, 7, S): contact points' distances
+            if near_count:
+                to_parts = box_signed_distance(points.reshape(-1, 3), parts[near])
+                depth = depth + penetration(to_parts, config.contact_depth).sum()
+                by_point = to_parts.view(count, -1, near_count)[:, rows].amin(-1)
+                nearest = torch.minimum(nearest, by_point)
+            nearest = nearest.amin(-1)  # (P, 7)
+            uv = project(transform_points(view, joints + move[:, None, :]), K)
             drift = (uv - uv0) / person_scale[:, None, None]
-            out["penetration"] = (
-                config.penetration * penetration(distance, config.contact_depth).sum()
-            )
+            out["penetration"] = config.penetration * depth
             out["contact"] = (
                 config.contact
                 * robust_gap(nearest + config.contact_depth, config.contact_sigma).sum()
@@ -198,7 +206,7 @@ def refine_scene(
             )
             out["person_move"] = (move / config.person_move).square().sum()
         if objects_count:
-            corners = world_to_camera(boxes.corners(), pose)
+            corners = transform_points(view, boxes.corners())
             box2d = _image_box(corners, K, width, height)
             error = torch.nn.functional.smooth_l1_loss(
                 box2d / diagonal, object_boxes.float() / diagonal,
@@ -217,7 +225,7 @@ def refine_scene(
     variables = [move, shift, turn, grow]
     if not count and not objects_count:
         return Refined(move.detach(), objects, {})
-    optimiser = torch.optim.Adam(variables, lr=config.lr)
+    optimiser = torch.optim.Adam(variables, lr=config.lr, foreach=True)
     schedule = torch.optim.lr_scheduler.LinearLR(  # fine last steps to settle
         optimiser, 1.0, 0.1, total_iters=config.steps
     )

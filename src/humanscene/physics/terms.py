@@ -83,10 +83,12 @@ def robust_gap(distance: Tensor, sigma: float) -> Tensor:
     return squared / (squared + sigma**2)
 
 
+SAMPLE_SIGNS = torch.cat([torch.zeros(1, 3), CORNER_SIGNS.float()])  # centre, corners
+
+
 def part_samples(parts: Box3D, shrink: float = 0.9) -> Tensor:
     """(K, 9, 3): each part's centre and its corners pulled in by ``shrink``."""
-    local = torch.cat([torch.zeros(1, 3), CORNER_SIGNS * shrink / 2]).to(parts.size)
-    offsets = local * parts.size[:, None, :]
+    offsets = SAMPLE_SIGNS.to(parts.size) * (parts.size[:, None, :] * (shrink / 2))
     return offsets @ parts.rotation.transpose(-1, -2) + parts.center[:, None, :]
 
 
