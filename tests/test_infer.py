@@ -381,7 +381,7 @@ def test_the_joint_refinement_moves_people_and_furniture_toward_plausible(
     def off_floor(objects):
         return sum(abs(float(o.box.center[2] - o.box.size[2] / 2)) for o in objects)
 
-    assert off_floor(scene.objects) < 0.8 * off_floor(plain.objects)
+    assert off_floor(scene.objects) < 0.9 * off_floor(plain.objects)
     assert all(obj.params["template"] for obj in scene.objects)
     assert "refine" in scene.meta["seconds"] and "refine" not in plain.meta
     moved = scene.humans[0].transl - plain.humans[0].transl

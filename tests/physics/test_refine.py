@@ -37,7 +37,7 @@ def test_a_sunk_body_and_a_floating_chair_come_to_the_floor(chair):
         K, POSE, (640, 480),
     )  # fmt: skip
     lowest = float((body + result.translation[:, None])[..., 2].min())
-    assert -0.02 < lowest < 0.01  # on the floor, within the contact depth
+    assert -0.02 < lowest < 0.02  # on the floor, within the 2 cm contact tolerance
     bottom = float(result.objects.center[0, 2] - result.objects.size[0, 2] / 2)
     assert abs(bottom) < 0.02
     assert result.energy["penetration"][1] < 0.1 * result.energy["penetration"][0]

@@ -44,19 +44,19 @@ SEGMENT_SAMPLES = 60  # vertices per contact segment in the contact term
 class RefineConfig:
     """Steps, step size and the weights of the terms (docs/spec.md §13)."""
 
-    steps: int = 30
+    steps: int = 10
     """Adam steps."""
-    lr: float = 0.01
+    lr: float = 0.02
     """Adam step size (metres, radians and log-size units alike), falling
     linearly to a tenth over the steps."""
     body_vertices: int = 500
     """Spread body vertices in the penetration term (plus contact vertices)."""
     contact_sigma: float = 0.05
     """Reach of the robust contact term, metres."""
-    contact_depth: float = 0.005
+    contact_depth: float = 0.01
     """How far into a surface contact goes, free of the penetration term."""
     penetration: float = 100.0
-    contact: float = 1.0
+    contact: float = 3.0
     overlap: float = 100.0
     floor: float = 1000.0
     person_image: float = 1000.0
@@ -212,7 +212,8 @@ def refine_scene(
                 box2d / diagonal, object_boxes.float() / diagonal,
                 reduction="none", beta=0.01,
             ).sum(-1)  # fmt: skip
-            out["overlap"] = config.overlap * objects_overlap(parts, other)
+            if config.overlap:
+                out["overlap"] = config.overlap * objects_overlap(parts, other)
             out["floor"] = config.floor * off_floor(boxes)
             out["object_image"] = config.object_image * (error * in_front).sum()
             out["object_move"] = (
