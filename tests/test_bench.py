@@ -20,18 +20,22 @@ def test_the_bench_frame_is_deterministic_and_in_the_image():
 def test_a_tiny_bench_times_both_configurations():
     torch.manual_seed(0)
     result = run_bench(frames=1, warmup=0, width=96, height=64)
-    assert set(result) == {"paper", "shipped"}
+    assert set(result) == {"reference", "paper", "shipped"}
+    reference = result.pop("reference")["median_s"]
     for row in result.values():
         assert 0 < row["median_s"] <= row["p90_s"] + 1e-9
-        assert set(row["stages"]) == {"blazepose", "human", "consistency", "objects"}
+        assert row["ratio"] == pytest.approx(row["median_s"] / reference)
+        assert row["first_frame_s"] > 0
+        assert set(row["stages"]) == {
+            "blazepose", "human", "consistency", "objects", "refine"}  # fmt: skip
 
 
 @pytest.mark.slow
 def test_bench_json(capsys):
     assert main(["bench", "--json", "--frames", "1", "--size", "320x240"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert set(result) == {"paper", "shipped"}
-    for row in result.values():
-        assert 0 < row["median_s"] <= row["p90_s"] + 1e-9
-        assert set(row["stages"]) == {"blazepose", "human", "consistency", "objects"}
+    assert set(result) == {"reference", "paper", "shipped"}
+    assert result["paper"]["ratio"] > 0
+    assert main(["bench", "--frames", "1", "--size", "320x240"]) == 0
+    assert "x reference" in capsys.readouterr().out
     assert main(["bench", "--frames", "0"]) == 2

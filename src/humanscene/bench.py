@@ -16,6 +16,7 @@ refinement, unless turned off) and ``total``.
 from __future__ import annotations
 
 import statistics
+import time
 
 import numpy as np
 import torch
@@ -78,6 +79,25 @@ def reconstructor_for(name: str, precision: str, body, refine: bool = True):
     )
 
 
+def reference_seconds(frames: int, warmup: int, precision: str) -> float:
+    """The machine's speed in the same run: torchvision's ResNet-34 on 8 crops
+    of 256 px, channels-last, eager, under bf16 autocast for ``"bf16"``;
+    the median seconds per pass."""
+    from torchvision.models import resnet34
+
+    net = resnet34().eval().to(memory_format=torch.channels_last)
+    crops = torch.randn(8, 3, 256, 256).to(memory_format=torch.channels_last)
+    autocast = torch.autocast("cpu", torch.bfloat16, enabled=precision == "bf16")
+    times = []
+    with torch.no_grad(), autocast:
+        for i in range(warmup + frames):
+            start = time.perf_counter()
+            net(crops)
+            if i >= warmup:
+                times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
 def run_bench(
     frames: int = 20,
     warmup: int = 3,
@@ -86,15 +106,21 @@ def run_bench(
     precision: str = "bf16",
     refine: bool = True,
 ) -> dict:
-    """``{config: {"median_s", "p90_s", "stages": {stage: median_s}}}``."""
+    """``{"reference": {"median_s"}, config: {"median_s", "p90_s", "ratio",
+    "first_frame_s", "stages": {stage: median_s}}}``: ``ratio`` is the median
+    over the reference's (:func:`reference_seconds`, timed in the same run);
+    ``first_frame_s`` the first frame after the networks load (start-up)."""
     body = load_body_model("anny")
     image, detections, camera = bench_frame(width, height)
-    out = {}
+    reference = reference_seconds(frames, warmup, precision)
+    out: dict = {"reference": {"median_s": reference}}
     for name in CONFIGURATIONS:
         reconstructor = reconstructor_for(name, precision, body, refine)
         seconds: dict[str, list[float]] = {}
+        first = None
         for i in range(warmup + frames):
             scene = reconstructor(image, detections, camera)
+            first = scene.meta["seconds"]["total"] if first is None else first
             if i >= warmup:
                 for stage, value in scene.meta["seconds"].items():
                     seconds.setdefault(stage, []).append(value)
@@ -102,6 +128,8 @@ def run_bench(
         out[name] = {
             "median_s": statistics.median(total),
             "p90_s": float(np.percentile(total, 90)),
+            "ratio": statistics.median(total) / reference,
+            "first_frame_s": first,
             "stages": {k: statistics.median(v) for k, v in seconds.items()},
         }
     return out

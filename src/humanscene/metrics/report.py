@@ -198,15 +198,22 @@ def ablation_markdown(summary: dict) -> str:
 def bench_markdown(
     result: dict, frames: int, size: str, precision: str, threads: int
 ) -> str:
-    """Seconds per frame of each configuration, end to end and per stage."""
+    """Seconds per frame of each configuration, end to end and per stage,
+    and as a ratio to the reference timed in the same run."""
+    reference = result["reference"]["median_s"]
     head = f"{frames} frames of one person and 8 objects at {size}, {precision}, "
-    head += f"{threads} threads (seconds per frame)\n\n"
+    head += f"{threads} threads (seconds per frame); reference (torchvision's "
+    head += f"ResNet-34, 8 crops of 256 px): {reference:.3f} s\n\n"
+    rows = {name: row for name, row in result.items() if name != "reference"}
     return head + markdown_table(
-        ["configuration", "median", "p90", "human (median)", "objects (median)"],
+        ["configuration", "median", "p90", "x reference", "first frame",
+         "human", "objects", "refine"],
         [[name, f"{row['median_s']:.3f}", f"{row['p90_s']:.3f}",
+          f"{row['ratio']:.2f}", f"{row['first_frame_s']:.3f}",
           f"{row['stages'].get('human', 0):.3f}",
-          f"{row['stages'].get('objects', 0):.3f}"]
-         for name, row in result.items()],
+          f"{row['stages'].get('objects', 0):.3f}",
+          f"{row['stages'].get('refine', 0):.3f}"]
+         for name, row in rows.items()],
     )  # fmt: skip
 
 
