@@ -190,8 +190,8 @@ def cases(work: Path):  # noqa: PLR0915 - one table of cases
     yield "--object-ckpt all NaN", [*rec, out, "--object-ckpt", str(work / "nan.pt")]
     yield "--human-ckpt an ObjectNet", [*rec, out, "--human-ckpt",
                                         str(work / "nan.pt")]  # fmt: skip
-    yield "Ctrl-C during reconstruct", ([*rec, out + "int"], signal.SIGINT, 4.0)
-    yield "SIGTERM during reconstruct", ([*rec, out + "term"], signal.SIGTERM, 4.0)
+    yield "Ctrl-C during reconstruct", ([*rec, out + "int"], signal.SIGINT, 2.5)
+    yield "SIGTERM during reconstruct", ([*rec, out + "term"], signal.SIGTERM, 2.5)
 
     scene = str(Path(out + "0") / "scene.json")
     yield "validate: a good scene", ["validate", scene]
@@ -267,6 +267,7 @@ def cases(work: Path):  # noqa: PLR0915 - one table of cases
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--work", help="scratch folder (default: a temporary one)")
+    parser.add_argument("--only", default="", help="run the cases whose name has this")
     args = parser.parse_args()
     work = Path(args.work or tempfile.mkdtemp(prefix="humanscene-faults-"))
     work.mkdir(parents=True, exist_ok=True)
@@ -274,6 +275,8 @@ def main() -> None:
     print("| case | exit | what it prints last |\n|---|---|---|")
     try:
         for what, call in cases(work):
+            if args.only not in what:
+                continue
             signum, after = None, 0.0
             if isinstance(call, tuple):
                 call, signum, after = call

@@ -11,7 +11,7 @@ from humanscene.models.checkpoints import load_object_net, save_network
 from humanscene.models.object_net import build_object_net
 
 COMMANDS = {"validate", "synth", "train", "eval", "reconstruct", "demo", "ablate",
-            "bench", "pack"}  # fmt: skip
+            "bench", "pack", "view"}  # fmt: skip
 
 
 def test_every_command_is_there_with_help(capsys):

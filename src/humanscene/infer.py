@@ -427,11 +427,15 @@ class Reconstructor:
                 Box3D(torch.zeros(0, 3), torch.ones(0, 3), torch.eye(3).expand(0, 3, 3))
             )
         )
+        try:
+            segments = self.body.segments
+        except InputError:  # SMPL-X without PROX's segment files: no contact term
+            segments = None
         result = refine_scene(
             camera.to_world(vertices.reshape(-1, 3)).view(vertices.shape),
             camera.to_world(joints.reshape(-1, 3)).view(joints.shape),
             torch.stack([h.box2d for h in humans]) if count else torch.zeros(0, 4),
-            self.body.segments, boxes, PartLayout.from_objects(scene_objects),
+            segments, boxes, PartLayout.from_objects(scene_objects),
             torch.stack([o.box2d for o in scene_objects]) if scene_objects
             else torch.zeros(0, 4),
             camera.K, camera.world_from_camera, (camera.width, camera.height),

@@ -84,10 +84,11 @@ class Refined:
     energy: dict[str, tuple[float, float]]
 
 
-def _sampled(count: int, vertices: int, segments: dict[str, Tensor]) -> Tensor:
+def _sampled(count: int, vertices: int, segments: dict[str, Tensor] | None) -> Tensor:
     """Indices of about ``count`` spread vertices and up to ``SEGMENT_SAMPLES``
     of each contact segment's."""
     spread = torch.arange(0, vertices, max(1, vertices // count))
+    segments = segments or {}
     parts = [v[:: max(1, len(v) // SEGMENT_SAMPLES)] for v in segments.values()]
     return torch.unique(torch.cat([spread, *parts]))
 
@@ -145,7 +146,8 @@ def refine_scene(
     Args:
         vertices: (P, V, 3) bodies, world frame. joints: (P, J, 3).
         person_boxes: (P, 4) their 2D boxes (to scale the image term).
-        segments: the body model's contact segments (vertex indices).
+        segments: the body model's contact segments (vertex indices), or None
+            for none known (SMPL-X without PROX's files): no contact term.
         objects: (M,) gravity-aligned world boxes; layout: their parts.
         object_boxes: (M, 4) their 2D boxes.
         K: (3, 3). world_from_camera: (4, 4). size: (width, height).
@@ -155,7 +157,7 @@ def refine_scene(
     count, objects_count = len(vertices), len(objects)
     sampled = _sampled(config.body_vertices, vertices.shape[1], segments)
     body = vertices[:, sampled].float().detach()
-    rows = _segment_rows(sampled, segments)
+    rows = _segment_rows(sampled, segments) if segments else None
     joints = joints.float().detach()
     K, pose = K.float(), world_from_camera.float()
     view = invert_rigid(pose)  # camera from world, once
@@ -187,20 +189,21 @@ def refine_scene(
             points = body + move[:, None, :]  # (P, N, 3)
             floor = points[..., 2]  # height over the floor, (P, N)
             depth = penetration(floor, config.contact_depth).sum()
-            nearest = floor[:, rows]  # (P, 7, S): contact points' distances
+            nearest = floor[:, rows] if rows is not None else None  # (P, 7, S)
             if near_count:
                 to_parts = box_signed_distance(points.reshape(-1, 3), parts[near])
                 depth = depth + penetration(to_parts, config.contact_depth).sum()
-                by_point = to_parts.view(count, -1, near_count)[:, rows].amin(-1)
-                nearest = torch.minimum(nearest, by_point)
-            nearest = nearest.amin(-1)  # (P, 7)
+                if rows is not None:
+                    by_point = to_parts.view(count, -1, near_count)[:, rows].amin(-1)
+                    nearest = torch.minimum(nearest, by_point)
             uv = project(transform_points(view, joints + move[:, None, :]), K)
             drift = (uv - uv0) / person_scale[:, None, None]
             out["penetration"] = config.penetration * depth
-            out["contact"] = (
-                config.contact
-                * robust_gap(nearest + config.contact_depth, config.contact_sigma).sum()
-            )
+            if nearest is not None:  # each segment's nearest point, (P, 7)
+                gap = nearest.amin(-1) + config.contact_depth
+                out["contact"] = (
+                    config.contact * robust_gap(gap, config.contact_sigma).sum()
+                )
             out["person_image"] = (
                 config.person_image * drift.square().mean((1, 2)).sum()
             )
