@@ -231,6 +231,7 @@ def run_eval_command(args: argparse.Namespace) -> int:
 
 def run_reconstruct_command(args: argparse.Namespace) -> int:
     """``humanscene reconstruct IMAGE|DIR|VIDEO``: photos to scene files."""
+    from humanscene.data.detections import Detections
     from humanscene.data.images import read_rgb
     from humanscene.export import export_scene
     from humanscene.files import check_writable
@@ -239,6 +240,8 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
     from humanscene.sequence import is_sequence, reconstruct_frame
 
     many = is_sequence(args.image)
+    if many and not Path(args.image).exists():
+        raise InputError(f"{args.image}: no such video file")
     image = None if many else read_rgb(args.image)
     check_writable(args.out)
     camera, intrinsics = None, None
@@ -250,6 +253,8 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
             camera, intrinsics = None, camera.K
     elif args.intrinsics:
         intrinsics = load_intrinsics(args.intrinsics)
+    if image is not None and args.detections is not None:  # its errors before loading
+        Detections.load(args.detections, *image.shape[1::-1])
     reconstructor = Reconstructor.from_checkpoint(
         args.object_ckpt, args.human_ckpt, args.precision, refine=args.refine
     )
