@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 import torch
+from torchvision.models import resnet34
 
 from humanscene.body import load_body_model
 from humanscene.config import HumanNetConfig, ObjectNetConfig, apply_preset
@@ -83,8 +84,6 @@ def reference_seconds(frames: int, warmup: int, precision: str) -> float:
     """The machine's speed in the same run: torchvision's ResNet-34 on 8 crops
     of 256 px, channels-last, eager, under bf16 autocast for ``"bf16"``;
     the median seconds per pass."""
-    from torchvision.models import resnet34
-
     net = resnet34().eval().to(memory_format=torch.channels_last)
     crops = torch.randn(8, 3, 256, 256).to(memory_format=torch.channels_last)
     autocast = torch.autocast("cpu", torch.bfloat16, enabled=precision == "bf16")

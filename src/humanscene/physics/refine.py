@@ -59,7 +59,7 @@ class RefineConfig:
     contact: float = 3.0
     overlap: float = 100.0
     floor: float = 1000.0
-    person_image: float = 1000.0
+    person_image: float = 10000.0
     object_image: float = 10.0
     person_move: float = 0.15
     """Prior scales: metres a person's root, an object's centre moves, radians
