@@ -44,9 +44,6 @@ def _validate_gltf(path: str) -> int:
     """1 when the Khronos validator finds errors in the file, else 0."""
     from humanscene.gltf import gltf_summary, validate_gltf
 
-    if not Path(path).is_file():
-        print(f"invalid: {path}: no such file", file=sys.stderr)
-        return 1
     try:
         report = validate_gltf(path)
     except InputError as error:
@@ -253,15 +250,16 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
             camera, intrinsics = None, camera.K
     elif args.intrinsics:
         intrinsics = load_intrinsics(args.intrinsics)
-    if image is not None and args.detections is not None:  # its errors before loading
-        Detections.load(args.detections, *image.shape[1::-1])
+    detections = args.detections
+    if image is not None and detections is not None:  # its errors before loading
+        detections = Detections.load(detections, *image.shape[1::-1])
     reconstructor = Reconstructor.from_checkpoint(
         args.object_ckpt, args.human_ckpt, args.precision, refine=args.refine
     )
     if many:
         return _reconstruct_many(args, reconstructor, camera, intrinsics)
     scene = reconstruct_frame(
-        reconstructor, image, args.image, args.detections, camera, intrinsics
+        reconstructor, image, args.image, detections, camera, intrinsics
     )
     if "detections" in scene.meta:
         print(scene.meta["detections"])

@@ -14,7 +14,7 @@ from PIL import Image
 
 from humanscene.files import write_all_atomic
 from humanscene.render import Renderer, View
-from humanscene.render.views import overlay, scene_meshes, top_side_views
+from humanscene.render.views import mesh_names, overlay, scene_meshes, top_side_views
 from humanscene.scene import Scene
 
 FLOOR_MARGIN = 0.5  # metres of floor around the meshes in scene.glb
@@ -78,12 +78,6 @@ def glb_bytes(meshes, names: list[str] | None = None, layout=None) -> bytes:
         _part(floor, quad, "floor", FLOOR_COLOR), node_name="floor", geom_name="floor"
     )
     return scene.export(file_type="glb")
-
-
-def mesh_names(scene: Scene) -> list[str]:
-    """Node names of :func:`scene_meshes`' meshes: objects then people."""
-    objects = [f"{o.category}_{i}" for i, o in enumerate(scene.objects)]
-    return objects + [f"person_{j}" for j in range(len(scene.humans))]
 
 
 def export_scene(

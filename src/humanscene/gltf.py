@@ -26,7 +26,10 @@ def validator_folder() -> Path:
 def validate_gltf(path: str | os.PathLike) -> dict:
     """The validator's report of a ``.glb`` or ``.gltf`` file: ``issues``
     holds ``numErrors``, ``numWarnings``, ``numInfos``, ``numHints`` and the
-    ``messages``. Raises InputError when node or the validator is missing."""
+    ``messages``. Raises InputError for a missing file, or when node or the
+    validator is missing."""
+    if not Path(path).is_file():
+        raise InputError(f"{path}: no such glTF file")
     node = shutil.which("node")
     modules = validator_folder() / "node_modules"
     if node is None or not (modules / "gltf-validator").is_dir():

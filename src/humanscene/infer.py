@@ -420,13 +420,7 @@ class Reconstructor:
         else:
             vertices, joints = people_cam
         count = len(humans)
-        boxes = (
-            Box3D.stack([o.box for o in scene_objects])
-            if scene_objects
-            else (
-                Box3D(torch.zeros(0, 3), torch.ones(0, 3), torch.eye(3).expand(0, 3, 3))
-            )
-        )
+        boxes = Box3D.stack([o.box for o in scene_objects])
         try:
             segments = self.body.segments
         except InputError:  # SMPL-X without PROX's segment files: no contact term

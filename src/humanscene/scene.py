@@ -494,9 +494,6 @@ class Scene:
 
     def object_boxes(self) -> Box3D:
         """All object boxes as one Box3D of batch shape (N,)."""
-        if not self.objects:
-            empty = torch.zeros(0, 3)
-            return Box3D(empty, empty.clone(), torch.zeros(0, 3, 3))
         return Box3D.stack([o.box for o in self.objects])
 
     # ------------------------------------------------------------ JSON

@@ -88,20 +88,18 @@ def reconstruct_frame(
     reconstructor: Reconstructor,
     image: np.ndarray,
     name: str,
-    detections: str | os.PathLike | None,
+    detections: Detections | str | os.PathLike | None,
     camera: Camera | None,
     intrinsics,
 ) -> Scene:
-    """One frame: its detections file (``None``: found in the image; without
-    people: people found) and the camera (its size must be the image's)."""
+    """One frame: its detections (a file or loaded; ``None``: found in the
+    image; without people: people found) and the camera (the Reconstructor
+    checks its size against the image's)."""
     height, width = image.shape[:2]
-    if camera is not None and (camera.width, camera.height) != (width, height):
-        raise InputError(
-            f"{name}: the image is {width}x{height}, the camera "
-            f"{camera.width}x{camera.height}; give the camera of this image"
-        )
     given, found = Detections(), None
-    if detections is not None:
+    if isinstance(detections, Detections):
+        given = detections
+    elif detections is not None:
         given = Detections.load(detections, width, height)
     if not given.people:
         seen, found = find_in_photo(

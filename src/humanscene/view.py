@@ -16,8 +16,7 @@ from PIL import Image
 from scipy.spatial.transform import Rotation
 
 from humanscene.errors import InputError
-from humanscene.export import mesh_names
-from humanscene.render.views import scene_meshes
+from humanscene.render.views import mesh_names, scene_meshes
 from humanscene.scene import Scene
 
 DEFAULT_PORT = 8080

@@ -49,7 +49,7 @@ def test_a_sunk_body_and_a_floating_chair_come_to_the_floor(chair):
 
 def test_nothing_to_refine_is_no_change():
     body, segments = standing_body(sunk=0.0)
-    empty = Box3D(torch.zeros(0, 3), torch.ones(0, 3), torch.eye(3).expand(0, 3, 3))
+    empty = Box3D.stack([])
     result = refine_scene(
         body[:0], body[:0, :5], torch.zeros(0, 4), segments, empty,
         PartLayout.from_objects([]), torch.zeros(0, 4), K, POSE, (640, 480),

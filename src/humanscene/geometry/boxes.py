@@ -150,9 +150,13 @@ class Box3D:
 
     @staticmethod
     def stack(boxes: Sequence[Box3D], dim: int = 0) -> Box3D:
-        """Stack boxes of one batch shape into a new leading batch dimension."""
+        """Stack boxes of one batch shape into a new leading batch dimension;
+        no boxes give an empty batch of shape (0,)."""
         if dim < 0:
             raise ValueError("Box3D.stack takes a non-negative batch dim")
+        if not boxes:
+            empty = torch.zeros(0, 3)
+            return Box3D(empty, empty.clone(), torch.zeros(0, 3, 3))
         return Box3D(
             torch.stack([b.center for b in boxes], dim),
             torch.stack([b.size for b in boxes], dim),

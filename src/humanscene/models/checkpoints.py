@@ -42,12 +42,18 @@ def save_network(net: nn.Module, config, path: str | Path) -> Path:
     return write_atomic(path, buffer.getvalue())
 
 
+def _network_file(path: Path) -> dict:
+    """``{"state_dict", "config"}`` of a ``.pt`` or packed ``.safetensors`` file."""
+    return (
+        load_compact(path) if path.suffix == ".safetensors" else read_torch_file(path)
+    )
+
+
 def load_network(path: str | Path, config_cls, build: Callable, what: str):
     """A network saved by :func:`save_network` (or packed compactly):
     ``build(config)`` makes it, then the weights are loaded. Errors name the file."""
     path = Path(path)
-    compact = path.suffix == ".safetensors"
-    data = load_compact(path) if compact else read_torch_file(path)
+    data = _network_file(path)
     try:
         net = build(saved_config(config_cls, json.loads(data["config"])))
         net.load_state_dict(data["state_dict"])
@@ -75,9 +81,7 @@ def load_weights_into(net: nn.Module, path: str | Path) -> nn.Module:
     """``net`` with the weights of the network file ``path`` (fine-tuning's
     start); the file must hold the same architecture. Errors name the file."""
     path = Path(path)
-    data = (
-        load_compact(path) if path.suffix == ".safetensors" else read_torch_file(path)
-    )
+    data = _network_file(path)
     try:
         net.load_state_dict(data["state_dict"])  # copies cast to net's dtypes
     except (KeyError, TypeError, RuntimeError, ValueError) as error:

@@ -70,6 +70,13 @@ def scene_meshes(scene: Scene, body=None) -> list[RenderMesh]:
     return meshes
 
 
+def mesh_names(scene: Scene) -> list[str]:
+    """Names of :func:`scene_meshes`' meshes in their order: ``chair_0``, ...,
+    then ``person_0``, ... (scene.glb's nodes, the viewer's)."""
+    objects = [f"{o.category}_{i}" for i, o in enumerate(scene.objects)]
+    return objects + [f"person_{j}" for j in range(len(scene.humans))]
+
+
 def overlay(
     image: np.ndarray,
     meshes: list[RenderMesh],
