@@ -32,6 +32,8 @@ def cases(photo, tmp):
         (["reconstruct", str(tmp / "none.png"), "--out", out], "no such image file"),
         (["reconstruct", str(tmp / "none.mp4"), "--out", out], "no such video file"),
         (["view", str(tmp)], "no scene.json in it"),
+        (["train", "discriminator", "--data", str(tmp), "--data", str(tmp),
+          "--out", str(tmp / "d")], "takes one --data folder"),
         (["validate", str(tmp / "missing.glb")], None),
     ]  # fmt: skip
 

@@ -1,4 +1,6 @@
 import logging
+import subprocess
+import sys
 import warnings
 
 from humanscene.quiet import quiet_frameworks
@@ -17,3 +19,16 @@ def test_framework_chatter_is_kept_from_users():
     assert [str(w.message) for w in seen] == ["ours stays"]
     tips = logging.getLogger("lightning.pytorch.utilities.rank_zero")
     assert not tips.isEnabledFor(logging.INFO) and tips.isEnabledFor(logging.WARNING)
+
+
+def test_lightning_imported_after_quieting_stays_quiet():
+    code = (
+        "from humanscene.quiet import quiet_frameworks; quiet_frameworks(); "
+        "import lightning.pytorch as L; "
+        "L.Trainer(precision='bf16-mixed', logger=False, enable_checkpointing=False)"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    )
+    chatter = run.stdout + run.stderr
+    assert "Tip" not in chatter and "GPU available" not in chatter, chatter

@@ -138,6 +138,10 @@ def run_train_command(args: argparse.Namespace) -> int:
     progress = sys.stderr.isatty()
     if args.module == "discriminator":
         from humanscene.metrics.report import auc_markdown
+
+        if len(args.data) > 1:
+            raise InputError("train discriminator takes one --data folder")
+        args.data = args.data[0]
         from humanscene.train.discriminator import CHECKPOINT, run_train_discriminator
 
         metrics = run_train_discriminator(args.data, args.out, config, progress)
@@ -488,7 +492,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = commands.add_parser("train", help="train a module")
     train.add_argument("module", choices=["discriminator", "object", "human", "layout"])
-    train.add_argument("--data", required=True, help="dataset folder")
+    train.add_argument(
+        "--data", required=True, action="append",
+        help="dataset folder (repeat it to train on several together)",
+    )  # fmt: skip
     train.add_argument("--out", required=True, help="run folder")
     train.add_argument("--config", help="a config.json to start from")
     train.add_argument(

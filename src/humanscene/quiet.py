@@ -13,7 +13,12 @@ FRAMEWORK_WARNINGS = (
     (Warning, r".*isinstance\(treespec, LeafSpec\)"),
     (UserWarning, r"The '\w+_dataloader' does not have many workers"),
 )
-FRAMEWORK_LOGGERS = ("lightning.pytorch", "lightning.fabric", "lightning")
+# the loggers of Lightning's info lines; importing Lightning resets the level
+# of "lightning.pytorch" itself, not of these
+FRAMEWORK_LOGGERS = (
+    "lightning.pytorch.utilities.rank_zero",
+    "lightning.fabric.utilities.rank_zero",
+)
 
 
 def quiet_frameworks() -> None:

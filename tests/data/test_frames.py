@@ -1,5 +1,9 @@
+import shutil
+
 import pytest
 import torch
+
+from humanscene.errors import InputError
 
 from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.data.frames import (
@@ -10,6 +14,7 @@ from humanscene.data.frames import (
     collate_objects,
     collate_people,
     frame_loader,
+    split_frames,
 )
 
 
@@ -61,3 +66,20 @@ def test_loaders_collate_by_dataset_kind(frames, synth_root, anny_body):
     shuffled = [b.boxes2d[0].tolist() for b in frame_loader(objects, 1, True, 3)]
     again = [b.boxes2d[0].tolist() for b in frame_loader(objects, 1, True, 3)]
     assert shuffled == again  # the order is seeded
+
+
+def test_several_datasets_train_as_one(frames, synth_root, anny_body, tmp_path):
+    assert isinstance(split_frames(HumanFrames, synth_root, "all", anny_body), HumanFrames)
+    both = split_frames(HumanFrames, [synth_root, synth_root], "all", anny_body)
+    assert len(both) == 2 * len(frames) and len(both.scenes) == len(both)
+    assert both.scenes[len(frames)] is not None and str(synth_root) in both.root
+    batch = next(iter(frame_loader(both, len(both))))
+    assert isinstance(batch, HumanBatch) and batch.person_boxes.shape[0] == len(both)
+    assert torch.equal(batch.objects.images[0], batch.objects.images[len(frames)])
+    both.require_blazepose()
+    bare = tmp_path / "bare"
+    shutil.copytree(synth_root, bare)
+    next(bare.rglob("blazepose.npz")).unlink()
+    mixed = split_frames(HumanFrames, [synth_root, bare], "all", anny_body)
+    with pytest.raises(InputError, match=f"{bare}: 1 of .* no blazepose.npz"):
+        mixed.require_blazepose()

@@ -311,14 +311,44 @@ class EpochShuffle(torch.utils.data.Sampler):
         return iter(torch.randperm(self.count, generator=generator).tolist())
 
 
+class ConcatFrames(torch.utils.data.ConcatDataset):
+    """The same split of several datasets, one after the other, as one set of
+    frames of their kind (``train --data A --data B``)."""
+
+    def __init__(self, parts: list) -> None:
+        super().__init__(parts)
+        self.kind = type(parts[0])
+        self.root = ", ".join(str(part.data.root) for part in parts)
+
+    @property
+    def scenes(self) -> list:
+        return [scene for part in self.datasets for scene in part.scenes]
+
+    def require_blazepose(self) -> None:
+        for part in self.datasets:
+            part.require_blazepose()
+
+
+def split_frames(kind: type, roots, split: str, *args) -> ObjectFrames | ConcatFrames:
+    """``kind(root, split, *args)`` for one dataset folder, or the
+    :class:`ConcatFrames` of several."""
+    roots = [roots] if isinstance(roots, (str, Path)) else list(roots)
+    parts = [kind(root, split, *args) for root in roots]
+    return parts[0] if len(parts) == 1 else ConcatFrames(parts)
+
+
 def frame_loader(
-    frames: ObjectFrames, batch: int, shuffle: bool = False, seed: int = 0
+    frames: ObjectFrames | ConcatFrames,
+    batch: int,
+    shuffle: bool = False,
+    seed: int = 0,
 ) -> torch.utils.data.DataLoader:
     """Batches of :class:`ObjectFrames`, :class:`HumanFrames` or
     :class:`LayoutFrames` (collated to their batch type), in order or
     shuffled by :class:`EpochShuffle`."""
-    collate = collate_people if isinstance(frames, HumanFrames) else collate_objects
-    if isinstance(frames, LayoutFrames):
+    kind = frames.kind if isinstance(frames, ConcatFrames) else type(frames)
+    collate = collate_people if issubclass(kind, HumanFrames) else collate_objects
+    if issubclass(kind, LayoutFrames):
         collate = collate_layout
     sampler = EpochShuffle(len(frames), seed) if shuffle else None
     return torch.utils.data.DataLoader(

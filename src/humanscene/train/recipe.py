@@ -24,7 +24,7 @@ from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from torch import Tensor
 
 from humanscene.config import NetworkTrainConfig, save_config
-from humanscene.data.frames import ObjectFrames, frame_loader
+from humanscene.data.frames import ObjectFrames, frame_loader, split_frames
 from humanscene.errors import InputError
 from humanscene.files import read_torch_file, write_atomic
 from humanscene.graph.scene_graph import degree_histogram, frame_graphs
@@ -121,7 +121,7 @@ def training_degrees(frames: ObjectFrames, config: NetworkTrainConfig) -> Tensor
 
 def run_training(
     module_class: type[AdversarialModule],
-    data: str | Path,
+    data: str | Path | list,
     out: str | Path,
     config: NetworkTrainConfig,
     resume: bool = False,
@@ -137,8 +137,8 @@ def run_training(
     L.seed_everything(config.seed, verbose=False)
     body = module_class.body_model(config)
     method = config.graph.segment_box
-    train = module_class.FRAMES(data, "train", body, method)
-    val = module_class.FRAMES(data, "val", body, method)
+    train = split_frames(module_class.FRAMES, data, "train", body, method)
+    val = split_frames(module_class.FRAMES, data, "val", body, method)
     deg = training_degrees(train, config) if config.gan else None
     module = module_class(config, body, deg)
     if config.init and last is None:
@@ -161,7 +161,7 @@ def run_training(
         raise KeyboardInterrupt
     net = module.net.cpu().to(memory_format=torch.contiguous_format)
     save_network(net, config.model, out / module_class.MODEL_FILE)
-    test = module_class.FRAMES(data, "test", body, method)
+    test = split_frames(module_class.FRAMES, data, "test", body, method)
     metrics = module_class.evaluate(net, body, test)
     metrics["train_frames"], metrics["epochs_run"] = len(train), trainer.current_epoch
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=1))
