@@ -3,8 +3,6 @@ import shutil
 import pytest
 import torch
 
-from humanscene.errors import InputError
-
 from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.data.frames import (
     HumanBatch,
@@ -16,6 +14,7 @@ from humanscene.data.frames import (
     frame_loader,
     split_frames,
 )
+from humanscene.errors import InputError
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +68,8 @@ def test_loaders_collate_by_dataset_kind(frames, synth_root, anny_body):
 
 
 def test_several_datasets_train_as_one(frames, synth_root, anny_body, tmp_path):
-    assert isinstance(split_frames(HumanFrames, synth_root, "all", anny_body), HumanFrames)
+    one = split_frames(HumanFrames, synth_root, "all", anny_body)
+    assert isinstance(one, HumanFrames)
     both = split_frames(HumanFrames, [synth_root, synth_root], "all", anny_body)
     assert len(both) == 2 * len(frames) and len(both.scenes) == len(both)
     assert both.scenes[len(frames)] is not None and str(synth_root) in both.root
