@@ -138,13 +138,13 @@ def run_train_command(args: argparse.Namespace) -> int:
     progress = sys.stderr.isatty()
     if args.module == "discriminator":
         from humanscene.metrics.report import auc_markdown
+        from humanscene.train.discriminator import CHECKPOINT, run_train_discriminator
 
         if len(args.data) > 1:
             raise InputError("train discriminator takes one --data folder")
-        args.data = args.data[0]
-        from humanscene.train.discriminator import CHECKPOINT, run_train_discriminator
-
-        metrics = run_train_discriminator(args.data, args.out, config, progress)
+        metrics = run_train_discriminator(args.data[0], args.out, config, progress)
+        if metrics is None:  # not rank 0 of several processes
+            return 0
         print(auc_markdown(metrics), end="")
         print(f"wrote {args.out}/{CHECKPOINT}, metrics.json, auc.md")
         return 0
@@ -161,6 +161,8 @@ def run_train_command(args: argparse.Namespace) -> int:
         args.data, args.out, config, resume=args.resume, progress=progress,
         overwrite=args.overwrite,
     )  # fmt: skip
+    if metrics is None:  # not rank 0 of several processes
+        return 0
     print(module.markdown(metrics), end="")
     print(f"wrote {args.out}/{module.MODEL_FILE}, metrics.json, metrics.md")
     return 0

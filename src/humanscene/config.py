@@ -80,16 +80,37 @@ class ObjectNetConfig:
 
 
 @dataclass
+class TrainerConfig:
+    """Where training runs: Lightning's Trainer settings (its DDP across
+    devices and nodes). ``batch_size`` stays the global batch: each of the
+    ``devices * num_nodes`` processes takes its share, and the learning rate
+    is the rate for that global batch."""
+
+    accelerator: str = "auto"
+    """"auto", "cpu" or "gpu"."""
+    devices: int = 1
+    """Devices (processes) per node."""
+    num_nodes: int = 1
+    """Machines (under SLURM or torchrun, their environment names the ranks)."""
+    strategy: str = "auto"
+    """Lightning's strategy: "auto" (one device) or "ddp" (several)."""
+    max_steps: int = -1
+    """Stop after this many optimiser steps (-1: the epochs decide)."""
+
+
+@dataclass
 class TrainConfig:
-    """What every trainer takes: data as graphs, passes, batches, rate, seed."""
+    """What every trainer takes: data as graphs, passes, batches, rate, seed,
+    and where it runs."""
 
     graph: GraphConfig = field(default_factory=GraphConfig)
+    trainer: TrainerConfig = field(default_factory=TrainerConfig)
     epochs: int = 10
     """Passes over the training frames."""
     batch_size: int = 32
-    """Frames per batch."""
+    """Frames per batch, over all processes together."""
     lr: float = 1e-4
-    """Adam learning rate."""
+    """Adam learning rate (of the global batch)."""
     seed: int = 0
     """Random seed (initialisation, order, augmentation)."""
 
@@ -369,7 +390,7 @@ def saved_config(cls, data: dict):
 LIMITS: dict[str, tuple] = {
     **dict.fromkeys(("epochs", "batch_size", "crop_size", "object_crop_size",
                      "head_hidden", "hidden", "iterations", "layers", "towers",
-                     "eval_copies"), (1, None, True)),
+                     "eval_copies", "devices", "num_nodes"), (1, None, True)),
     **dict.fromkeys(("lr", "disc_lr", "loss_scale", "crop_scale"), (0, None, False)),
     **dict.fromkeys(("minutes", "warmup_steps", "weight_decay", "augment_shift",
                      "residual_ratio", "heading_bins", "pre_layers", "post_layers"),
@@ -377,6 +398,7 @@ LIMITS: dict[str, tuple] = {
     **dict.fromkeys(("floor_dropout", "pose_dropout", "keypoint_dropout",
                      "mask_dropout", "box_mask_share", "augment_scale"), (0, 1, True)),
     "dropout": (0, 0.99, True),
+    "max_steps": (-1, None, True),
 }  # fmt: skip
 
 

@@ -75,9 +75,22 @@ def test_interrupted_training_resumes_to_the_same_weights(synth_root, tmp_path):
         assert torch.allclose(resumed[name], value, atol=1e-6), name
 
 
+class OneProcess:
+    @staticmethod
+    def broadcast(value, src=0):
+        return value
+
+
+class RankZeroStopped:
+    @staticmethod
+    def broadcast(value, src=0):
+        return True  # rank 0's clock ran out
+
+
 def test_the_time_budget_stops_training(monkeypatch):
     class Trainer:
         should_stop = False
+        strategy = OneProcess()
 
     clock = iter([100.0, 100.0, 130.0, 200.0, 300.0])
     monkeypatch.setattr("humanscene.train.recipe.time.monotonic", lambda: next(clock))
@@ -89,6 +102,11 @@ def test_the_time_budget_stops_training(monkeypatch):
     assert trainer.should_stop
     unlimited = TimeBudget(0.0)
     unlimited.on_train_batch_end(Trainer())
+    other_rank = Trainer()
+    other_rank.strategy = RankZeroStopped()
+    clock = iter([500.0, 501.0])
+    TimeBudget(1.0).on_train_batch_end(other_rank)  # its own clock: 1 s
+    assert other_rank.should_stop
 
 
 def test_degrees_of_the_training_graphs(synth_root, anny_body):

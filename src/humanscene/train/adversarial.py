@@ -101,11 +101,12 @@ class AdversarialModule(L.LightningModule):
 
     def on_train_batch_start(self, batch, batch_idx: int) -> None:
         """Seed dropout (torch's generator) and augmentation from (seed, epoch,
-        batch) alone, so a run resumed at an epoch goes on exactly as an
+        batch, rank) alone, so a run resumed at an epoch goes on exactly as an
         uninterrupted one (whatever else drew from them in between)."""
         step_seed = (self.config.seed * 1_000_003 + self.current_epoch) * 100_003
-        torch.manual_seed(step_seed + batch_idx)
-        self.generator.manual_seed(step_seed + batch_idx + 50_000)
+        step_seed += batch_idx + 7_919 * self.global_rank
+        torch.manual_seed(step_seed)
+        self.generator.manual_seed(step_seed + 50_000)
 
     def transfer_batch_to_device(self, batch, device, dataloader_idx: int):
         return batch.to(device)
@@ -124,7 +125,8 @@ class AdversarialModule(L.LightningModule):
         summary = self.validation.summary()
         for i, key in enumerate(self.VALIDATION):
             if summary[key] is not None:
-                self.log(f"val/{key}", summary[key], prog_bar=i == 0)
+                # the mean over the processes' shares of the validation rooms
+                self.log(f"val/{key}", summary[key], prog_bar=i == 0, sync_dist=True)
 
     def configure_optimizers(self):
         optimizers = [torch.optim.Adam(self.net.parameters(), lr=self.config.lr)]
@@ -139,6 +141,18 @@ class AdversarialModule(L.LightningModule):
             optimizers[0], self.config.schedule, total, self.config.warmup_steps
         )
         return optimizers if schedule is None else (optimizers, [schedule])
+
+    def global_share(self, count: int) -> float:
+        """The weight of this process's mean loss over its ``count`` items
+        (objects, people) in the mean over all processes' items (1 in one
+        process): DDP averages the processes' gradients, so a mean over
+        unequal shares (frames with more objects) is weighted by its share."""
+        world = self.trainer.world_size
+        if world == 1:
+            return 1.0
+        counted = torch.tensor(float(count), device=self.device)
+        total = self.trainer.strategy.reduce(counted, reduce_op="sum")
+        return count * world / float(total)
 
     def jittered(self, boxes: Tensor, images: Tensor) -> Tensor:
         """Training boxes: ``boxes`` rescaled and moved at random (augmentation)."""
@@ -163,7 +177,7 @@ class AdversarialModule(L.LightningModule):
             loss = loss + c.loss_scale * c.lambda_gen * gen
             logs["train/generator"] = gen
         opt_net.zero_grad()
-        self.manual_backward(loss)
+        self.manual_backward(loss * self.global_share(batch_size))
         opt_net.step()
         step_schedule(self)
         if self.discriminator is not None:

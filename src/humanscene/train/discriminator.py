@@ -134,7 +134,9 @@ class _PairLoader:
     labels: (Batch of 2n graphs, (2n,) bool).
 
     With ``augment``, every graph is first moved rigidly (turned about the
-    vertical, slid on the floor) at random.
+    vertical, slid on the floor) at random. Across processes (torch.distributed
+    set up by Lightning's DDP), each takes every ``world``-th frame of the
+    shared order and its share of ``batch_size``.
     """
 
     def __init__(
@@ -147,20 +149,44 @@ class _PairLoader:
         augment: bool = False,
     ) -> None:
         self.items, self.graph, self.batch_size = items, graph, batch_size
+        self.seed, self.epoch = seed, 0
         self.rng = np.random.default_rng(seed)
         self.shuffle, self.augment = shuffle, augment
 
+    @staticmethod
+    def _ranks() -> tuple[int, int]:
+        """(this process's rank, the number of processes)."""
+        if torch.distributed.is_available() and torch.distributed.is_initialized():
+            return torch.distributed.get_rank(), torch.distributed.get_world_size()
+        return 0, 1
+
+    def _share(self) -> tuple[int, int]:
+        """(frames of this process per epoch, its batch size)."""
+        _, world = self._ranks()
+        count = len(self.items) if world == 1 else len(self.items) // world
+        return count, max(1, self.batch_size // world)
+
     def __len__(self) -> int:
-        return -(-len(self.items) // self.batch_size)
+        count, batch = self._share()
+        return -(-count // batch)
 
     def _moved(self, boxes: Box3D) -> Box3D:
         return random_rigid_motion(boxes, self.rng) if self.augment else boxes
 
     def __iter__(self):
-        count = len(self.items)
-        order = self.rng.permutation(count) if self.shuffle else np.arange(count)
-        for start in range(0, count, self.batch_size):
-            chosen = [self.items[i] for i in order[start : start + self.batch_size]]
+        rank, world = self._ranks()
+        count, batch = self._share()
+        order = np.arange(len(self.items))
+        if world > 1:  # the same order on every rank, its own corruptions
+            shared = np.random.default_rng([self.seed, self.epoch])
+            order = shared.permutation(order) if self.shuffle else order
+            self.rng = np.random.default_rng([self.seed, self.epoch, rank])
+            order = order[rank::world][:count]
+        elif self.shuffle:
+            order = self.rng.permutation(order)
+        self.epoch += 1
+        for start in range(0, count, batch):
+            chosen = [self.items[i] for i in order[start : start + batch]]
             real = [
                 make_graph(item, self._moved(item.boxes), self.graph) for item in chosen
             ]
@@ -213,8 +239,9 @@ def run_train_discriminator(
     out: str | Path,
     config: DiscriminatorTrainConfig,
     progress: bool = True,
-) -> dict:
-    """Train on the training rooms, pick nothing on the test rooms, report AUC there."""
+) -> dict | None:
+    """Train on the training rooms, pick nothing on the test rooms, report AUC
+    there (rank 0 of several processes; the others return None)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(config.seed)
@@ -231,10 +258,14 @@ def run_train_discriminator(
     train_loader = _PairLoader(
         splits["train"], graph, config.batch_size, config.seed, True, config.augment
     )
+    where = config.trainer
     trainer = L.Trainer(
         max_epochs=config.epochs,
-        accelerator="auto",
-        devices=1,
+        max_steps=where.max_steps,
+        accelerator=where.accelerator,
+        devices=where.devices,
+        num_nodes=where.num_nodes,
+        strategy=where.strategy,
         logger=[
             CSVLogger(out, name="logs"),
             TensorBoardLogger(out, name="tensorboard"),
@@ -250,6 +281,8 @@ def run_train_discriminator(
         train_dataloaders=train_loader,
         val_dataloaders=_PairLoader(splits["val"], graph, 512, config.seed + 1, False),
     )
+    if not trainer.is_global_zero:
+        return None
     model = module.model.cpu()
     save_discriminator(model, config, out / CHECKPOINT)
     metrics = evaluate(

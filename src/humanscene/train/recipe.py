@@ -16,6 +16,7 @@ import json
 import os
 import shutil
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import lightning as L
@@ -33,16 +34,20 @@ from humanscene.train.adversarial import AdversarialModule
 
 
 class TimeBudget(L.Callback):
-    """Stop training once ``minutes`` of training have passed (0: no limit)."""
+    """Stop training once ``minutes`` of training have passed (0: no limit);
+    across processes, rank 0's clock decides for all."""
 
     def __init__(self, minutes: float) -> None:
         self.minutes = minutes
         self.started: float | None = None
 
     def on_train_batch_end(self, trainer, *_) -> None:
+        if not self.minutes:
+            return
         if self.started is None:
             self.started = time.monotonic()
-        if self.minutes and time.monotonic() - self.started > 60 * self.minutes:
+        spent = time.monotonic() - self.started > 60 * self.minutes
+        if trainer.strategy.broadcast(spent, src=0):
             trainer.should_stop = True
 
 
@@ -57,30 +62,67 @@ class EpochCheckpoint(L.Callback):
     def on_train_epoch_end(self, trainer, module) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         staging = self.path.with_name(".last.ckpt.tmp")
-        trainer.save_checkpoint(staging)
-        os.replace(staging, self.path)
+        trainer.save_checkpoint(staging)  # written by rank 0, all ranks wait
+        if trainer.is_global_zero:
+            os.replace(staging, self.path)
 
 
 def make_trainer(
-    out: Path, config: NetworkTrainConfig, steps_per_epoch: int, progress: bool
+    out: Path,
+    config: NetworkTrainConfig,
+    steps_per_epoch: int,
+    progress: bool,
+    callbacks: Sequence[L.Callback] = (),
 ) -> L.Trainer:
-    """A CPU/GPU Lightning trainer: CSV and TensorBoard logs under ``out``,
-    ``checkpoints/last.ckpt`` for resuming, and the config's time budget."""
+    """A Lightning trainer on the config's devices and nodes (its DDP when
+    ``trainer.strategy`` is "ddp"; on GPUs batch norm synchronised across
+    processes, which torch supports there only; with ``gan``, DDP looks for
+    the parameters a backward pass leaves unused):
+    CSV and TensorBoard logs under ``out`` and ``checkpoints/last.ckpt`` for
+    resuming, both from rank 0, and the config's time budget."""
+    where = config.trainer
+    strategy, processes = where.strategy, where.devices * where.num_nodes
+    if strategy == "ddp" and config.gan:  # the discriminator's own step
+        strategy = "ddp_find_unused_parameters_true"
     return L.Trainer(
         max_epochs=config.epochs,
-        accelerator="auto",
-        devices=1,
+        max_steps=where.max_steps,
+        accelerator=where.accelerator,
+        devices=where.devices,
+        num_nodes=where.num_nodes,
+        strategy=strategy,
+        sync_batchnorm=on_gpu(where.accelerator) and processes > 1,
         precision=config.precision,
         logger=[
             CSVLogger(out, name="logs"),
             TensorBoardLogger(out, name="tensorboard"),
         ],
-        callbacks=[EpochCheckpoint(out / "checkpoints"), TimeBudget(config.minutes)],
+        callbacks=[
+            EpochCheckpoint(out / "checkpoints"),
+            TimeBudget(config.minutes),
+            *callbacks,
+        ],
         enable_checkpointing=False,
         enable_progress_bar=progress,
         enable_model_summary=False,
         log_every_n_steps=min(10, max(1, steps_per_epoch)),
     )
+
+
+def on_gpu(accelerator: str) -> bool:
+    """Whether Lightning's ``accelerator`` setting picks GPUs here."""
+    gpu = accelerator in ("gpu", "cuda")
+    return gpu or (accelerator == "auto" and torch.cuda.is_available())
+
+
+def rank_batch(config: NetworkTrainConfig, world_size: int) -> int:
+    """Each process's share of the global ``batch_size``."""
+    if config.batch_size % world_size:
+        raise InputError(
+            f"batch_size {config.batch_size} does not split over {world_size} "
+            "processes; make it a multiple of trainer.devices * trainer.num_nodes"
+        )
+    return config.batch_size // world_size
 
 
 def last_checkpoint(
@@ -127,10 +169,12 @@ def run_training(
     resume: bool = False,
     progress: bool = True,
     overwrite: bool = False,
-) -> dict:
+    callbacks: Sequence[L.Callback] = (),
+) -> dict | None:
     """Train ``module_class``'s network on the training rooms (validating on the
     validation rooms), save it and evaluate it on the test rooms. Ctrl-C
-    stops it as KeyboardInterrupt, its last finished epoch kept to resume."""
+    stops it as KeyboardInterrupt, its last finished epoch kept to resume.
+    Across processes, rank 0 saves and evaluates; the others return None."""
     out = Path(out)
     last = last_checkpoint(out, resume, module_class.MODEL_FILE, overwrite)
     out.mkdir(parents=True, exist_ok=True)
@@ -144,12 +188,14 @@ def run_training(
     if config.init and last is None:
         load_weights_into(module.net, config.init)
     save_config(config, out / "config.json")
-    trainer = make_trainer(out, config, len(train) // config.batch_size, progress)
+    steps = len(train) // config.batch_size
+    trainer = make_trainer(out, config, steps, progress, callbacks)
+    batch = rank_batch(config, trainer.world_size)
     try:
         trainer.fit(
             module,
-            train_dataloaders=frame_loader(train, config.batch_size, True, config.seed),
-            val_dataloaders=frame_loader(val, config.batch_size),
+            train_dataloaders=frame_loader(train, batch, True, config.seed),
+            val_dataloaders=frame_loader(val, batch),
             ckpt_path=last,
             weights_only=True,  # a checkpoint never runs code
         )
@@ -159,6 +205,8 @@ def run_training(
         raise
     if trainer.interrupted:
         raise KeyboardInterrupt
+    if not trainer.is_global_zero:
+        return None
     net = module.net.cpu().to(memory_format=torch.contiguous_format)
     save_network(net, config.model, out / module_class.MODEL_FILE)
     test = split_frames(module_class.FRAMES, data, "test", body, method)
