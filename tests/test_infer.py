@@ -1,11 +1,19 @@
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
 
+from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.data.detections import Detections
 from humanscene.data.synth import SynthDataset
 from humanscene.errors import InputError
-from humanscene.infer import camera_pose_from_body, default_intrinsics
+from humanscene.infer import (
+    camera_pose_from_body,
+    default_intrinsics,
+    predicted_contact,
+    touching,
+)
 
 
 @pytest.fixture(scope="module")
@@ -386,3 +394,20 @@ def test_the_joint_refinement_moves_people_and_furniture_toward_plausible(
     assert "refine" in scene.meta["seconds"] and "refine" not in plain.meta
     moved = scene.humans[0].transl - plain.humans[0].transl
     assert float(moved.norm()) < 0.5
+
+
+def test_the_contact_heads_verdicts_go_to_the_people_and_the_refinement():
+    from humanscene.scene import Human
+
+    logits = torch.full((2, 7), -4.0)
+    logits[0, CONTACT_SEGMENTS.index("gluteus")] = 2.0
+    meta = {}
+    contact = predicted_contact(logits, meta)
+    assert contact[0]["gluteus"] and not any(contact[1].values())
+    assert meta["contact"][0]["gluteus"] == pytest.approx(0.881, abs=1e-3)
+    assert predicted_contact(None, meta) is None
+    person = Human("anny", torch.eye(3).expand(24, 3, 3), torch.full((6,), 0.5),
+                   torch.zeros(3), torch.tensor([0.0, 0, 10, 10]))  # fmt: skip
+    flags = touching([dataclasses.replace(person, contact=c) for c in contact])
+    assert flags.shape == (2, 7) and flags.sum() == 1
+    assert touching([person]) is None  # no head, no verdicts

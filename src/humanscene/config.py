@@ -238,6 +238,10 @@ class HumanNetConfig:
     """Classify the root's heading about the vertical into this many bins, the
     regressed rotation then refining within a bin (an extension, as ObjectNet's
     yaw bins); 0 regresses the root rotation alone, as the paper."""
+    contact_head: bool = False
+    """Predict which of the 7 contact segments touch something (a logistic
+    head on the regressor's last features, docs/spec.md §7); the joint
+    refinement then pulls those onto the nearest surface."""
     pose_input: bool = False
     """Read BlazePose's 33 keypoints and metric world landmarks of the person
     (an extension; see :mod:`humanscene.models.human_net`)."""
@@ -282,6 +286,11 @@ class HumanTrainConfig(NetworkTrainConfig):
     0 in the paper, whose translation comes only from the 2D term."""
     lambda_heading: float = 0.1
     """Weight of the cross-entropy of the heading bins (``model.heading_bins``)."""
+    lambda_contact: float = 1.0
+    """Weight of the contact segments' cross-entropy (``model.contact_head``)."""
+    train_only: str = ""
+    """"contact": train the contact head alone, the rest of the network fixed
+    (its batch norm and dropout in inference mode); "": the whole network."""
     floor_dropout: float = 0.2
     """With ``model.floor_info``, this share of training people get no floor
     information (as with an unknown camera), so the network copes without."""

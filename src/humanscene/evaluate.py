@@ -90,13 +90,14 @@ def predict_boxes(net: ObjectNet, batch: ObjectBatch) -> Box3D:
 @torch.no_grad()
 def predict_people(net: HumanNet, body, batch: HumanBatch):
     """Camera-frame vertices (B, V, 3) and joints (B, 24, 3) of the batch's
-    people from their boxes."""
+    people from their boxes, and HumanNet's output."""
     objects = batch.objects
     inputs = human_net_inputs(
         net, objects.images, batch.person_boxes, batch.K, objects.boxes2d,
         objects.frames, batch.world_from_camera, **batch.seen(),
     )  # fmt: skip
-    return camera_frame_body(body, net(**inputs))
+    params = net(**inputs)
+    return *camera_frame_body(body, params), params
 
 
 def add_object_batch(evaluator: Evaluator, net: ObjectNet, batch: ObjectBatch) -> None:
@@ -130,8 +131,12 @@ def add_person_batch(
 ) -> None:
     """Score HumanNet's bodies for a batch of people; with the frames'
     ``scenes``, also against their objects and floor."""
-    vertices, joints = predict_people(net, body, batch)
+    vertices, joints, params = predict_people(net, body, batch)
     true_vertices, true_joints = camera_frame_body(body, true_params(batch))
+    if params.contact_logits is not None:
+        evaluator.add_contact_predictions(
+            params.contact_logits.cpu(), batch.contact.cpu()
+        )
     evaluator.add_people(
         vertices.float().cpu(), joints.float().cpu(), true_vertices.float().cpu(),
         true_joints.float().cpu(), batch.kinds, batch.world_from_camera.float().cpu(),

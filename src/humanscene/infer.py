@@ -27,6 +27,7 @@ import torch
 from torch import Tensor
 
 from humanscene.body import BodyModel
+from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.data.crops import box_masks, image_tensor, occlusion_masks
 from humanscene.data.detect import PoseFinder, estimate_tensors
 from humanscene.data.detections import Detection, Detections, category_ids, clip_box
@@ -84,6 +85,35 @@ def furnished(category: str, box: Box3D, box2d: Tensor) -> SceneObject:
     piece = template_furniture(category, box.size.double().numpy())
     params = {**piece.params(), "template": True}
     return SceneObject(category, box, box2d, params=params)
+
+
+def predicted_contact(logits: Tensor | None, meta: dict) -> list[dict] | None:
+    """Per person, the contact head's verdict per segment (probability over
+    a half), its probabilities into ``meta["contact"]``; None without a head."""
+    if logits is None:
+        return None
+    chance = torch.sigmoid(logits.float())
+    meta["contact"] = [
+        {
+            name: round(float(p), 3)
+            for name, p in zip(CONTACT_SEGMENTS, row, strict=True)
+        }
+        for row in chance
+    ]
+    return [
+        {name: bool(p > 0.5) for name, p in zip(CONTACT_SEGMENTS, row, strict=True)}
+        for row in chance
+    ]
+
+
+def touching(humans: list[Human]) -> Tensor | None:
+    """(P, 7) bool: the segments each person touches with, where every person
+    has them (the contact head's), else None."""
+    if not humans or any(h.contact is None for h in humans):
+        return None
+    return torch.tensor(
+        [[bool(h.contact.get(name)) for name in CONTACT_SEGMENTS] for h in humans]
+    )
 
 
 class Reconstructor:
@@ -272,6 +302,7 @@ class Reconstructor:
             pose, transl = pose_in_world(
                 pred.pose, pred.transl, world_from_camera.expand(count, 4, 4)
             )
+            contact = predicted_contact(pred.contact_logits, meta)
             for p, person in enumerate(people):
                 found = seen[p]
                 humans.append(
@@ -279,7 +310,8 @@ class Reconstructor:
                           clip_box(person.box2d, width, height),
                           keypoints2d=person.keypoints if found is None
                           else found.keypoints,
-                          mask=person.mask if found is None else found.mask)
+                          mask=person.mask if found is None else found.mask,
+                          contact=None if contact is None else contact[p])
                 )  # fmt: skip
         else:
             meta["people"] = "none given or found: the furniture alone"
@@ -433,7 +465,7 @@ class Reconstructor:
             torch.stack([o.box2d for o in scene_objects]) if scene_objects
             else torch.zeros(0, 4),
             camera.K, camera.world_from_camera, (camera.width, camera.height),
-            self.refine,
+            self.refine, touching(humans),
         )  # fmt: skip
         meta["refine"] = {
             k: {"before": a, "after": b} for k, (a, b) in result.energy.items()

@@ -67,6 +67,21 @@ def test_heading_term_is_the_cross_entropy_of_the_bins(rng):
     assert float(terms_for(truth, truth, heading_logits=logits).heading) == 0.0
 
 
+def test_contact_term_leaves_unknown_labels_out(rng):
+    truth = bodies(rng)
+    logits = torch.zeros(2, 7)
+    labels = torch.full((2, 7), -1.0)
+    labels[0, 0], labels[1, 3] = 1.0, 0.0
+    terms = terms_for(truth, truth, contact_logits=logits, gt_contact=labels)
+    assert float(terms.contact) == pytest.approx(math.log(2))  # two known, p = 0.5
+    sure = torch.where(labels > 0, 20.0, -20.0)
+    assert float(terms_for(truth, truth, contact_logits=sure, gt_contact=labels)
+                 .contact) < 1e-6  # fmt: skip
+    unknown = torch.full((2, 7), -1.0)
+    assert float(terms_for(truth, truth, contact_logits=logits,
+                           gt_contact=unknown).contact) == 0.0  # fmt: skip
+
+
 def test_body_frame_undoes_the_root_rotation(rng):
     points, joints, _ = bodies(rng, batch=1)
     turn = rotation_z(torch.tensor([0.7]))

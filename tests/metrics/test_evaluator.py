@@ -5,7 +5,11 @@ import torch
 
 from humanscene.data.synth import SynthDataset
 from humanscene.geometry import Box3D
-from humanscene.metrics.evaluator import Evaluator, overlapping_pairs
+from humanscene.metrics.evaluator import (
+    Evaluator,
+    contact_head_scores,
+    overlapping_pairs,
+)
 from humanscene.scene import Camera, Scene, SceneObject
 
 
@@ -126,3 +130,23 @@ def test_means_per_category_over_objects():
     bed = out["per_category"]["bed"]
     assert bed["count"] == 1 and bed["iou3d"] == pytest.approx(1.0)
     assert bed["iou_2d"] == pytest.approx(1.0)
+
+
+def test_contact_head_scores_by_hand():
+    predicted = torch.tensor(
+        [
+            [True, False, True, False, False, False, False],
+            [True, True, False, False, False, False, False],
+        ]
+    )
+    truth = torch.tensor([[1.0, 0, 0, -1, 0, 0, 0],
+                          [1.0, 0, 1, 0, 0, 0, 0]])  # fmt: skip
+    scores = contact_head_scores(predicted, truth)
+    # 13 known: hits 2 (both first), false alarms 2, misses 1
+    assert scores["precision"] == pytest.approx(0.5)
+    assert scores["recall"] == pytest.approx(2 / 3)
+    assert scores["accuracy"] == pytest.approx(10 / 13)
+    assert scores["per_segment"]["L_Leg"] == pytest.approx(1.0)
+    evaluator = Evaluator(physical=False)
+    evaluator.add_contact_predictions(torch.where(predicted, 3.0, -3.0), truth)
+    assert evaluator.summary()["contact_head"]["f1"] == pytest.approx(scores["f1"])

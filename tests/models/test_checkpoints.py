@@ -63,3 +63,22 @@ def test_fine_tuning_starts_from_the_weights_of_a_file(tmp_path):
     other = build_object_net(ObjectNetConfig(backbone="resnet34", crop_size=64))
     with pytest.raises(InputError, match="objectnet.pt: its weights do not fit"):
         load_weights_into(other, tmp_path / "objectnet.pt")
+
+
+def test_a_new_contact_head_keeps_its_start_and_the_rest_loads(tmp_path, anny_body):
+    from humanscene.config import HumanNetConfig
+    from humanscene.models.human_net import build_human_net
+
+    config = HumanNetConfig(backbone="resnet18", crop_size=64, relation=False)
+    torch.manual_seed(0)
+    trained = build_human_net(config, anny_body)
+    save_network(trained, config, tmp_path / "humannet.pt")
+    torch.manual_seed(1)
+    headed = build_human_net(HumanNetConfig(**{**vars(config), "contact_head": True}))
+    start = headed.contact.weight.clone()
+    load_weights_into(headed, tmp_path / "humannet.pt")
+    assert torch.equal(headed.contact.weight, start)
+    assert torch.equal(headed.regressor[0].weight, trained.regressor[0].weight)
+    save_network(headed, headed.config, tmp_path / "headed.pt")
+    with pytest.raises(InputError, match="headed.pt: its weights do not fit"):
+        load_weights_into(trained, tmp_path / "headed.pt")  # a head it lacks

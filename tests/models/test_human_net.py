@@ -2,6 +2,7 @@ import pytest
 import torch
 
 from humanscene.config import HumanNetConfig
+from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.geometry.boxes2d import box_centre, box_size
 from humanscene.geometry.rotations import rotation_error, rotation_z
 from humanscene.geometry.transforms import project
@@ -361,3 +362,12 @@ def test_a_photo_net_reads_blazepose_and_copes_without():
         unseen = net(**human_net_inputs(net, images, boxes, K.expand(2, 3, 3)))
     assert seen.pose.shape == unseen.pose.shape == (2, 24, 3, 3)
     assert not torch.allclose(seen.pose, unseen.pose)  # the keypoints count
+
+
+def test_the_contact_head_scores_each_segment(rng):
+    net = small_net(contact_head=True)
+    crops = torch.randn(2, 3, 64, 64, generator=rng)
+    boxes = torch.tensor([[10.0, 10, 110, 110], [50.0, 20, 150, 120]])
+    out = net(crops, boxes, K.expand(2, 3, 3))
+    assert out.contact_logits.shape == (2, len(CONTACT_SEGMENTS))
+    assert small_net()(crops, boxes, K.expand(2, 3, 3)).contact_logits is None

@@ -55,3 +55,19 @@ def test_nothing_to_refine_is_no_change():
         PartLayout.from_objects([]), torch.zeros(0, 4), K, POSE, (640, 480),
     )  # fmt: skip
     assert result.translation.shape == (0, 3) and len(result.objects) == 0
+
+
+def test_segments_predicted_touching_are_pulled_down_from_afar():
+    body, segments = standing_body(sunk=-0.10)  # 10 cm above the floor
+    legs = torch.tensor([["Leg" in name for name in CONTACT_SEGMENTS]])
+    lowest = {}
+    for name, touching in (("robust", None), ("predicted", legs)):
+        result = refine_scene(
+            body, body[:, ::20], torch.tensor([[200.0, 100, 300, 460]]), segments,
+            Box3D.stack([]), PartLayout.from_objects([]), torch.zeros(0, 4), K,
+            POSE, (640, 480), touching=touching,
+        )  # fmt: skip
+        lowest[name] = float((body + result.translation[:, None])[..., 2].min())
+        assert ("touch" in result.energy) == (touching is not None)
+    assert lowest["robust"] > 0.05  # too far for the robust term
+    assert abs(lowest["predicted"]) < 0.02

@@ -5,6 +5,7 @@ import torch
 
 from humanscene.cli import main
 from humanscene.config import HumanTrainConfig, apply_overrides
+from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.data.frames import HumanFrames, collate_people
 from humanscene.errors import InputError
 from humanscene.graph import degree_histogram, frame_graphs
@@ -138,3 +139,21 @@ def test_a_short_run_resumes_reloads_and_evaluates(synth_root, tmp_path, capsys)
     assert "| all |" in capsys.readouterr().out
     with pytest.raises(InputError, match="not a HumanNet checkpoint"):
         load_human_net(tmp_path / "checkpoints" / "last.ckpt")
+
+
+def test_the_contact_head_trains_alone_on_a_fixed_network(synth_root, tmp_path):
+    base = tmp_path / "base"
+    run_train_human(synth_root, base, tiny("epochs=1"), progress=False)
+    config = tiny("epochs=1", "model.contact_head=true", "train_only=contact",
+                  f"init={base / 'humannet.pt'}")  # fmt: skip
+    metrics = run_train_human(synth_root, tmp_path / "head", config, progress=False)
+    start = load_human_net(base / "humannet.pt").state_dict()
+    trained = load_human_net(tmp_path / "head" / "humannet.pt")
+    for name, value in trained.state_dict().items():
+        if name.startswith("contact."):
+            continue
+        assert torch.equal(value, start[name]), name  # batch norm's statistics too
+    assert 0 <= metrics["contact_head"]["f1"] <= 1
+    assert set(metrics["contact_head"]["per_segment"]) == set(CONTACT_SEGMENTS)
+    with pytest.raises(InputError, match="needs model.contact_head=true"):
+        HumanModule(tiny("train_only=contact"), None)

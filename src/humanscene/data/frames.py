@@ -19,7 +19,7 @@ import torch
 from torch import Tensor
 
 from humanscene.body.segments import person_segment_boxes
-from humanscene.constants import WALL_HEIGHT, interaction_kind
+from humanscene.constants import CONTACT_SEGMENTS, WALL_HEIGHT, interaction_kind
 from humanscene.data.crops import image_tensor, occlusion_masks
 from humanscene.data.detect import estimate_tensors
 from humanscene.data.detections import category_ids
@@ -74,6 +74,7 @@ class HumanBatch:
     keypoints: Tensor  # (B, 33, 3) BlazePose's, pixels and visibility (0: none)
     world: Tensor  # (B, 33, 3) its world landmarks, metres
     masks: Tensor  # (B, H, W) bool, its person masks
+    contact: Tensor  # (B, 7) 1 touching, 0 not, -1 unknown (CONTACT_SEGMENTS)
 
     TENSORS = ("person_boxes", "K", "world_from_camera", "pose", "shape", "transl")
 
@@ -83,6 +84,7 @@ class HumanBatch:
             *(getattr(self, n).to(device) for n in self.TENSORS),
             self.kinds,
             *(getattr(self, n).to(device) for n in ("keypoints", "world", "masks")),
+            self.contact.to(device),
         )
 
     def seen(self) -> dict:
@@ -188,12 +190,21 @@ class HumanFrames(ObjectFrames):
             shape=person.shape,
             transl=person.transl,
             kind=interaction_kind(person.interaction),
+            contact=contact_targets(person.contact),
         )
         path = self.data.frames[self.indices[i]] / "blazepose.npz"
         seen = read_blazepose(path)[self.people[i]] if path.exists() else None
         tensors = estimate_tensors([seen], *item["image"].shape[-2:])
         item.update({name: value[0] for name, value in tensors.items()})
         return item
+
+
+def contact_targets(contact: dict[str, bool] | None) -> Tensor:
+    """(7,) per contact segment: 1 touching, 0 not, -1 where not recorded."""
+    contact = contact or {}
+    return torch.tensor(
+        [float(contact[name]) if name in contact else -1.0 for name in CONTACT_SEGMENTS]
+    )
 
 
 def collate_objects(frames: list[dict]) -> ObjectBatch:
@@ -230,6 +241,7 @@ def collate_people(frames: list[dict]) -> HumanBatch:
         keypoints=torch.stack([f["keypoints"] for f in frames]),
         world=torch.stack([f["world"] for f in frames]),
         masks=torch.stack([f["masks"] for f in frames]),
+        contact=torch.stack([f["contact"] for f in frames]),
     )
 
 

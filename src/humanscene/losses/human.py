@@ -9,7 +9,12 @@ from dataclasses import dataclass
 
 import torch
 from torch import Tensor
-from torch.nn.functional import cross_entropy, l1_loss, mse_loss
+from torch.nn.functional import (
+    binary_cross_entropy_with_logits,
+    cross_entropy,
+    l1_loss,
+    mse_loss,
+)
 
 # 2D joints count where the truth lies within the crop grown by half (crop
 # coordinates, [-1, 1] is the crop); a portrait's feet, metres below the
@@ -29,6 +34,7 @@ class HumanLossTerms:
     joints3d: Tensor
     translation: Tensor
     heading: Tensor
+    contact: Tensor
 
 
 def root_relative(points: Tensor, joints: Tensor) -> Tensor:
@@ -57,8 +63,11 @@ def human_loss_terms(
     gt_root: Tensor,
     heading_logits: Tensor | None = None,
     gt_heading: Tensor | None = None,
+    contact_logits: Tensor | None = None,
+    gt_contact: Tensor | None = None,
 ) -> HumanLossTerms:
-    """The terms: the paper's five, then the translation and heading terms.
+    """The terms: the paper's five, then the translation, heading and contact
+    terms.
 
     Vertices and 3D joints are compared root-relative in the camera frame
     (L2); poses as rotation matrices (L2), shapes L1; 2D joints are the full
@@ -68,7 +77,9 @@ def human_loss_terms(
     the translation term is the L1 distance (m) of the camera-frame root
     joints ``pred_root``, ``gt_root`` (B, 3); the heading term the
     cross-entropy of the heading bins' logits (B, bins) against the true bins
-    (B,), zero without them.
+    (B,), zero without them; the contact term the binary cross-entropy of the
+    contact segments' logits (B, 7) against the truth (B, 7; -1 unknown,
+    left out), zero without them.
     """
     heading = pred_root.new_zeros(())
     if heading_logits is not None and gt_heading is not None:
@@ -87,7 +98,17 @@ def human_loss_terms(
         ),
         translation=l1_loss(pred_root, gt_root),
         heading=heading,
+        contact=contact_loss(contact_logits, gt_contact, pred_root),
     )
+
+
+def contact_loss(logits: Tensor | None, truth: Tensor | None, like: Tensor) -> Tensor:
+    """Binary cross-entropy over the known (>= 0) contact labels; zero (on
+    ``like``'s device) without logits or labels."""
+    if logits is None or truth is None or not (truth >= 0).any():
+        return like.new_zeros(())
+    known = truth >= 0
+    return binary_cross_entropy_with_logits(logits.float()[known], truth[known].float())
 
 
 def keypoint_loss(pred: Tensor, truth: Tensor) -> Tensor:

@@ -24,8 +24,8 @@ from collections.abc import Iterable
 import torch
 from torch import Tensor
 
+from humanscene.constants import CONTACT_SEGMENTS, interaction_kind
 from humanscene.constants import INTERACTION_KINDS as KINDS
-from humanscene.constants import interaction_kind
 from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.iou import iou_2d, iou_3d
 from humanscene.geometry.transforms import camera_to_world, world_to_camera
@@ -110,6 +110,7 @@ class Evaluator:
         self.objects: list[dict] = []
         self.people: list[dict] = []
         self.frames: list[dict] = []
+        self.contact_predictions: list[tuple[Tensor, Tensor]] = []
 
     def _camera_bodies(self, scene: Scene):
         """The scene's people in the camera frame: vertices (P, V, 3), joints
@@ -242,6 +243,11 @@ class Evaluator:
         self.people += rows
         return rows
 
+    def add_contact_predictions(self, logits: Tensor, truth: Tensor) -> None:
+        """A contact head's logits (P, 7) against the true contact (P, 7; 1
+        touching, 0 not, -1 unknown), scored in ``summary()["contact_head"]``."""
+        self.contact_predictions.append((logits.float(), truth.float()))
+
     def summary(self) -> dict:
         """All metrics: means overall, per category and per interaction kind."""
         out: dict = {"frames": len(self.frames), "objects": len(self.objects)}
@@ -270,7 +276,33 @@ class Evaluator:
         }
         seconds = [f["seconds"] for f in self.frames if f.get("seconds") is not None]
         out["seconds_per_frame"] = statistics.fmean(seconds) if seconds else None
+        if self.contact_predictions:
+            logits = torch.cat([pair[0] for pair in self.contact_predictions])
+            truth = torch.cat([pair[1] for pair in self.contact_predictions])
+            out["contact_head"] = contact_head_scores(logits > 0, truth)
         return out
+
+
+def contact_head_scores(predicted: Tensor, truth: Tensor) -> dict:
+    """Accuracy, precision, recall and F1 of contact flags (P, 7) against the
+    truth (P, 7; -1 unknown, left out), overall and F1 per segment."""
+
+    def scores(hit: Tensor, true: Tensor) -> dict:
+        tp = float((hit & true).sum())
+        precision = tp / max(float(hit.sum()), 1.0)
+        recall = tp / max(float(true.sum()), 1.0)
+        f1 = 2 * precision * recall / (precision + recall) if tp else 0.0
+        accuracy = float((hit == true).float().mean()) if len(hit) else None
+        return {"accuracy": accuracy, "precision": precision, "recall": recall,
+                "f1": f1}  # fmt: skip
+
+    known = truth >= 0
+    out = scores(predicted[known], truth[known] > 0)
+    out["per_segment"] = {
+        name: scores(predicted[:, j][known[:, j]], truth[:, j][known[:, j]] > 0)["f1"]
+        for j, name in enumerate(CONTACT_SEGMENTS)
+    }
+    return out
 
 
 def _physical_rows(

@@ -57,7 +57,16 @@ def object_metrics_markdown(metrics: dict) -> str:
 def human_metrics_markdown(metrics: dict) -> str:
     """One HumanNet's evaluation: overall, then per interaction kind."""
     columns = (*POSE_COLUMNS, *POSTURE_COLUMNS, *PHYSICAL_COLUMNS)
-    return grouped_table(metrics, columns, "per_interaction", "kind", "people")
+    table = grouped_table(metrics, columns, "per_interaction", "kind", "people")
+    head = metrics.get("contact_head")
+    if head is None:
+        return table
+    segments = ", ".join(f"{k} {v:.2f}" for k, v in head["per_segment"].items())
+    return table + (
+        f"\nContact head: F1 {head['f1']:.3f}, precision {head['precision']:.3f}, "
+        f"recall {head['recall']:.3f}, accuracy {head['accuracy']:.3f}; F1 per "
+        f"segment: {segments}.\n"
+    )
 
 
 # The paper's Table 1 on PROX qualitative, shown beside ours for reference

@@ -77,13 +77,21 @@ def load_network(path: str | Path, config_cls, build: Callable, what: str):
     return net.eval()
 
 
+# heads a network may gain in fine-tuning (HumanNet's contact head)
+NEW_HEADS = ("contact.",)
+
+
 def load_weights_into(net: nn.Module, path: str | Path) -> nn.Module:
     """``net`` with the weights of the network file ``path`` (fine-tuning's
-    start); the file must hold the same architecture. Errors name the file."""
+    start); the file must hold the same architecture, but for heads it lacks
+    (``NEW_HEADS``), which keep their initialisation. Errors name the file."""
     path = Path(path)
     data = _network_file(path)
     try:
-        net.load_state_dict(data["state_dict"])  # copies cast to net's dtypes
+        missing, unexpected = net.load_state_dict(data["state_dict"], strict=False)
+        missing = [k for k in missing if not k.startswith(NEW_HEADS)]
+        if missing or unexpected:
+            raise KeyError(f"missing {missing[:5]}, unexpected {unexpected[:5]}")
     except (KeyError, TypeError, RuntimeError, ValueError) as error:
         raise InputError(
             f"{path}: its weights do not fit the configured network (set the "

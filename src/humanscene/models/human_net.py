@@ -67,7 +67,7 @@ from torch import Tensor, nn
 
 from humanscene.body import BodyModel, load_body_model
 from humanscene.config import HumanNetConfig
-from humanscene.constants import BLAZEPOSE_LANDMARKS
+from humanscene.constants import BLAZEPOSE_LANDMARKS, CONTACT_SEGMENTS
 from humanscene.data.crops import crop_images, crop_masks
 from humanscene.geometry.boxes2d import (
     box_centre,
@@ -230,6 +230,8 @@ class HumanParams:
         camera: (B, 3) crop camera ``(s, tx, ty)``.
         transl: (B, 3) the root's camera-frame position.
         heading_logits: (B, heading_bins) with ``heading_bins``, else None.
+        contact_logits: (B, 7) per contact segment (``CONTACT_SEGMENTS``)
+            with ``contact_head``, else None.
     """
 
     pose: Tensor
@@ -237,6 +239,7 @@ class HumanParams:
     camera: Tensor
     transl: Tensor
     heading_logits: Tensor | None = None
+    contact_logits: Tensor | None = None
 
 
 def _pool(trunk: nn.Module) -> nn.Module:
@@ -287,6 +290,7 @@ class HumanNet(nn.Module):
         heading_bins: classify the root's heading into this many bins (0: none).
         pose_input: read BlazePose's keypoints and world landmarks.
         mask_input: read BlazePose's person mask as a fourth input plane.
+        contact_head: predict the contact segments that touch something.
         iterations: iterative-regressor steps.
         hidden: width of the regressor's two hidden layers.
         dropout: dropout after each of them.
@@ -316,6 +320,7 @@ class HumanNet(nn.Module):
         heading_bins: int = 12,
         pose_input: bool = False,
         mask_input: bool = False,
+        contact_head: bool = False,
         iterations: int = 3,
         hidden: int = 1024,
         dropout: float = 0.5,
@@ -369,6 +374,9 @@ class HumanNet(nn.Module):
         self.heading = None
         if heading_bins:
             self.heading = nn.Linear(hidden, heading_bins)
+        self.contact = None
+        if contact_head:
+            self.contact = nn.Linear(hidden, len(CONTACT_SEGMENTS))
         mean_pose = matrix_to_rot6d(torch.eye(3).expand(pose_joints, 3, 3))
         self.register_buffer("mean_pose", mean_pose.reshape(-1).clone())
         self.register_buffer("mean_shape", torch.zeros(shape_dim))
@@ -476,6 +484,9 @@ class HumanNet(nn.Module):
             camera=camera,
             transl=crop_to_full_translation(camera, crop_boxes.float(), K.float()),
             heading_logits=logits,
+            contact_logits=None
+            if self.contact is None
+            else self.contact(hidden).float(),
         )
 
 
@@ -610,6 +621,7 @@ def build_human_net(config: HumanNetConfig, body: BodyModel | None = None) -> Hu
         heading_bins=config.heading_bins,
         pose_input=config.pose_input,
         mask_input=config.mask_input,
+        contact_head=config.contact_head,
         iterations=config.iterations,
         hidden=config.hidden,
         dropout=config.dropout,

@@ -6,7 +6,9 @@ root position and each object's centre, yaw and size (log scale), minimising
 - body vertices inside the furniture's parts or below the floor,
 - contact gaps: each contact segment's nearest vertex pulled onto the nearest
   surface by a robust (Geman-McClure) term, so only segments already near a
-  surface move to it (PROX's contact term, per segment),
+  surface move to it (PROX's contact term, per segment); the segments the
+  contact head predicts touching are pulled onto it however far (POSA's
+  contact term on predicted contact),
 - objects overlapping one another, and objects' bottoms off the floor,
 - disagreement with the image: each person's projected joints against where
   the network put them, each object's projected box against its 2D box,
@@ -57,6 +59,10 @@ class RefineConfig:
     """How far into a surface contact goes, free of the penetration term."""
     penetration: float = 100.0
     contact: float = 3.0
+    """Weight of the robust contact term (segments not predicted touching)."""
+    touch: float = 100.0
+    """Weight per metre of the gap of the segments predicted touching (the
+    contact head's), pulled onto the nearest surface however far."""
     overlap: float = 100.0
     floor: float = 1000.0
     person_image: float = 10000.0
@@ -140,6 +146,7 @@ def refine_scene(
     world_from_camera: Tensor,
     size: tuple[int, int],
     config: RefineConfig | None = None,
+    touching: Tensor | None = None,
 ) -> Refined:
     """Refine people (P) and objects (M) of one frame together.
 
@@ -151,6 +158,9 @@ def refine_scene(
         objects: (M,) gravity-aligned world boxes; layout: their parts.
         object_boxes: (M, 4) their 2D boxes.
         K: (3, 3). world_from_camera: (4, 4). size: (width, height).
+        touching: (P, 7) bool, the segments (``CONTACT_SEGMENTS``) predicted
+            to touch something (the contact head), or None: the robust term
+            for every segment.
     """
     config = config or RefineConfig()
     width, height = size
@@ -158,6 +168,7 @@ def refine_scene(
     sampled = _sampled(config.body_vertices, vertices.shape[1], segments)
     body = vertices[:, sampled].float().detach()
     rows = _segment_rows(sampled, segments) if segments else None
+    touch = None if touching is None or rows is None else touching.bool()
     joints = joints.float().detach()
     K, pose = K.float(), world_from_camera.float()
     view = invert_rigid(pose)  # camera from world, once
@@ -201,9 +212,11 @@ def refine_scene(
             out["penetration"] = config.penetration * depth
             if nearest is not None:  # each segment's nearest point, (P, 7)
                 gap = nearest.amin(-1) + config.contact_depth
-                out["contact"] = (
-                    config.contact * robust_gap(gap, config.contact_sigma).sum()
-                )
+                robust = robust_gap(gap, config.contact_sigma)
+                if touch is not None:
+                    robust = robust * ~touch
+                    out["touch"] = config.touch * (gap.abs() * touch).sum()
+                out["contact"] = config.contact * robust.sum()
             out["person_image"] = (
                 config.person_image * drift.square().mean((1, 2)).sum()
             )

@@ -129,7 +129,8 @@ class AdversarialModule(L.LightningModule):
                 self.log(f"val/{key}", summary[key], prog_bar=i == 0, sync_dist=True)
 
     def configure_optimizers(self):
-        optimizers = [torch.optim.Adam(self.net.parameters(), lr=self.config.lr)]
+        trained = [p for p in self.net.parameters() if p.requires_grad]
+        optimizers = [torch.optim.Adam(trained, lr=self.config.lr)]
         if self.discriminator is not None:
             optimizers.append(
                 torch.optim.Adam(

@@ -71,6 +71,21 @@ class HumanModule(AdversarialModule):
                 f"loss_frame must be 'camera' or 'body'; got {config.loss_frame!r}"
             )
         super().__init__(config, build_human_net(config.model, body), body, deg)
+        if config.train_only not in ("", "contact"):
+            raise InputError(
+                f"train_only must be '' or 'contact'; got {config.train_only!r}"
+            )
+        if config.train_only == "contact":
+            if self.net.contact is None:
+                raise InputError("train_only=contact needs model.contact_head=true")
+            self.net.requires_grad_(False)
+            self.net.contact.requires_grad_(True)
+
+    def on_train_batch_start(self, batch, batch_idx: int) -> None:
+        super().on_train_batch_start(batch, batch_idx)
+        if self.config.train_only == "contact":  # the fixed part as at inference
+            self.net.eval()
+            self.net.contact.train()
 
     def on_fit_start(self) -> None:
         if self.net.reads_blazepose:
@@ -107,6 +122,7 @@ class HumanModule(AdversarialModule):
             + c.lambda_joints3d * terms.joints3d
             + c.lambda_translation * terms.translation
             + c.lambda_heading * terms.heading
+            + c.lambda_contact * terms.contact
         )
 
     def kept(self, count: int, dropout: float) -> Tensor:
@@ -192,6 +208,8 @@ class HumanModule(AdversarialModule):
             *roots,
             pred.heading_logits,
             heading,
+            pred.contact_logits,
+            batch.contact,
         )
         return self.weighted_loss(terms), vertices, terms
 
