@@ -5,6 +5,7 @@ import torch
 
 from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.data.frames import (
+    EpochShuffle,
     HumanBatch,
     HumanFrames,
     ObjectBatch,
@@ -83,3 +84,18 @@ def test_several_datasets_train_as_one(frames, synth_root, anny_body, tmp_path):
     mixed = split_frames(HumanFrames, [synth_root, bare], "all", anny_body)
     with pytest.raises(InputError, match=f"{bare}: 1 of .* no blazepose.npz"):
         mixed.require_blazepose()
+
+
+def test_each_process_takes_every_nth_frame_of_one_shared_order(monkeypatch):
+    import humanscene.data.frames as frames_module
+
+    whole = list(EpochShuffle(5, seed=3))
+    assert sorted(whole) == list(range(5))
+    shares = []
+    for rank in (0, 1):
+        monkeypatch.setattr(frames_module, "process_ranks", lambda r=rank: (r, 2))
+        sampler = EpochShuffle(5, seed=3, shard=True)
+        shares.append(list(sampler))
+        assert len(sampler) == 3
+        assert list(EpochShuffle(5, seed=3)) == whole  # unsharded: all frames
+    assert shares[0] == whole[0::2] and shares[1] == [*whole[1::2], whole[0]]

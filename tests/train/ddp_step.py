@@ -1,7 +1,7 @@
 """One ObjectNet training step on DEVICES CPU processes (Lightning's DDP over
 gloo), every rank's gradients and weights saved as OUT/rank_R.pt; run by test_ddp.py.
 
-    python ddp_step.py DATA OUT DEVICES BATCH
+    python ddp_step.py DATA[,DATA2] OUT DEVICES BATCH
 """
 
 import sys
@@ -51,9 +51,8 @@ def main(data: str, out: str, devices: int, batch: int) -> None:
     ]  # fmt: skip
     config = apply_overrides(ObjectTrainConfig(), settings)
     out = Path(out)
-    # the dataset twice: an even number of training frames for two ranks
     callbacks = [FrozenBatchNorm(), SaveRankWeights(out)]
-    run_train_object([data, data], out, config, progress=False, callbacks=callbacks)
+    run_train_object(data.split(","), out, config, progress=False, callbacks=callbacks)
 
 
 if __name__ == "__main__":

@@ -7,20 +7,32 @@ from pathlib import Path
 
 import torch
 
+from humanscene.data.synth import SynthDataset
+from humanscene.synth.generate import SynthConfig, run_synth
+
 STEP = Path(__file__).with_name("ddp_step.py")
 
 
-def one_step(data: Path, out: Path, devices: int, batch: int) -> list[dict]:
+def one_step(data: str, out: Path, devices: int, batch: int) -> list[dict]:
     subprocess.run(
-        [sys.executable, str(STEP), str(data), str(out), str(devices), str(batch)],
+        [sys.executable, str(STEP), data, str(out), str(devices), str(batch)],
         check=True, capture_output=True, timeout=300,
     )  # fmt: skip
     return [torch.load(out / f"rank_{r}.pt") for r in range(devices)]
 
 
 def test_two_ranks_take_the_step_of_one_with_the_whole_batch(synth_root, tmp_path):
-    (alone,) = one_step(synth_root, tmp_path / "one", 1, 6)
-    first, second = one_step(synth_root, tmp_path / "two", 2, 6)
+    # 3 training frames of 3 objects and 1 of 4: the ranks' halves of the
+    # batch hold 6 and 7 objects, so each rank's mean weighs by its share
+    other = tmp_path / "other"
+    run_synth(other, SynthConfig(rooms=3, frames_per_room=1, seed=3, keypoints=False),
+              progress=False)  # fmt: skip
+    counts = [len(SynthDataset(root, "train").scene(0).objects)
+              for root in (synth_root, other)]  # fmt: skip
+    assert counts[0] != counts[1]
+    data = f"{synth_root},{other}"
+    (alone,) = one_step(data, tmp_path / "one", 1, 4)
+    first, second = one_step(data, tmp_path / "two", 2, 4)
     for name, weight in first["weights"].items():
         assert torch.equal(weight, second["weights"][name]), name
     assert first["gradients"].keys() == alone["gradients"].keys()

@@ -304,23 +304,45 @@ def collate_layout(frames: list[dict]) -> LayoutBatch:
     )  # fmt: skip
 
 
+def process_ranks() -> tuple[int, int]:
+    """(this process's rank, the number of processes): torch.distributed's,
+    once Lightning's DDP has set it up, else (0, 1)."""
+    if torch.distributed.is_available() and torch.distributed.is_initialized():
+        return torch.distributed.get_rank(), torch.distributed.get_world_size()
+    return 0, 1
+
+
 class EpochShuffle(torch.utils.data.Sampler):
     """A new order each epoch, drawn from ``(seed, epoch)`` alone, so a run
     resumed at epoch k sees the order an uninterrupted one does (Lightning
-    calls ``set_epoch``)."""
+    calls ``set_epoch``). With ``shard``, each of several processes takes
+    every n-th frame of that order (padded to a multiple of n by its start),
+    so n processes with batch B/n step through the batches one process with
+    batch B does; ``shuffle=False`` keeps the frames' order."""
 
-    def __init__(self, count: int, seed: int) -> None:
+    def __init__(self, count: int, seed: int, shuffle: bool = True, shard=False):
         self.count, self.seed, self.epoch = count, seed, 0
+        self.shuffle, self.shard = shuffle, shard
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = epoch
 
+    def _ranks(self) -> tuple[int, int]:
+        return process_ranks() if self.shard else (0, 1)
+
     def __len__(self) -> int:
-        return self.count
+        return -(-self.count // self._ranks()[1])
 
     def __iter__(self):
-        generator = torch.Generator().manual_seed(self.seed * 1_000_003 + self.epoch)
-        return iter(torch.randperm(self.count, generator=generator).tolist())
+        rank, world = self._ranks()
+        order = torch.arange(self.count)
+        if self.shuffle:
+            generator = torch.Generator().manual_seed(
+                self.seed * 1_000_003 + self.epoch
+            )
+            order = torch.randperm(self.count, generator=generator)
+        padded = order[torch.arange(len(self) * world) % max(self.count, 1)]
+        return iter(padded[rank::world].tolist())
 
 
 class ConcatFrames(torch.utils.data.ConcatDataset):
@@ -354,15 +376,19 @@ def frame_loader(
     batch: int,
     shuffle: bool = False,
     seed: int = 0,
+    shard: bool = False,
 ) -> torch.utils.data.DataLoader:
     """Batches of :class:`ObjectFrames`, :class:`HumanFrames` or
     :class:`LayoutFrames` (collated to their batch type), in order or
-    shuffled by :class:`EpochShuffle`."""
+    shuffled by :class:`EpochShuffle`; with ``shard``, this process's share
+    of them (training across processes)."""
     kind = frames.kind if isinstance(frames, ConcatFrames) else type(frames)
     collate = collate_people if issubclass(kind, HumanFrames) else collate_objects
     if issubclass(kind, LayoutFrames):
         collate = collate_layout
-    sampler = EpochShuffle(len(frames), seed) if shuffle else None
+    sampler = None
+    if shuffle or shard:
+        sampler = EpochShuffle(len(frames), seed, shuffle, shard)
     return torch.utils.data.DataLoader(
         frames, batch_size=batch, sampler=sampler, collate_fn=collate
     )

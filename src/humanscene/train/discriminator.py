@@ -29,6 +29,7 @@ from humanscene.body import load_body_model
 from humanscene.body.segments import person_segment_boxes
 from humanscene.config import DiscriminatorTrainConfig, save_config
 from humanscene.constants import CONTACT_SEGMENTS
+from humanscene.data.frames import process_ranks
 from humanscene.data.synth import SynthDataset
 from humanscene.files import write_atomic
 from humanscene.geometry.boxes import Box3D
@@ -153,16 +154,9 @@ class _PairLoader:
         self.rng = np.random.default_rng(seed)
         self.shuffle, self.augment = shuffle, augment
 
-    @staticmethod
-    def _ranks() -> tuple[int, int]:
-        """(this process's rank, the number of processes)."""
-        if torch.distributed.is_available() and torch.distributed.is_initialized():
-            return torch.distributed.get_rank(), torch.distributed.get_world_size()
-        return 0, 1
-
     def _share(self) -> tuple[int, int]:
         """(frames of this process per epoch, its batch size)."""
-        _, world = self._ranks()
+        _, world = process_ranks()
         count = len(self.items) if world == 1 else len(self.items) // world
         return count, max(1, self.batch_size // world)
 
@@ -174,7 +168,7 @@ class _PairLoader:
         return random_rigid_motion(boxes, self.rng) if self.augment else boxes
 
     def __iter__(self):
-        rank, world = self._ranks()
+        rank, world = process_ranks()
         count, batch = self._share()
         order = np.arange(len(self.items))
         if world > 1:  # the same order on every rank, its own corruptions

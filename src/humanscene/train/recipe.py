@@ -92,6 +92,7 @@ def make_trainer(
         num_nodes=where.num_nodes,
         strategy=strategy,
         sync_batchnorm=on_gpu(where.accelerator) and processes > 1,
+        use_distributed_sampler=False,  # the loaders shard themselves
         precision=config.precision,
         logger=[
             CSVLogger(out, name="logs"),
@@ -194,8 +195,8 @@ def run_training(
     try:
         trainer.fit(
             module,
-            train_dataloaders=frame_loader(train, batch, True, config.seed),
-            val_dataloaders=frame_loader(val, batch),
+            train_dataloaders=frame_loader(train, batch, True, config.seed, True),
+            val_dataloaders=frame_loader(val, batch, shard=True),
             ckpt_path=last,
             weights_only=True,  # a checkpoint never runs code
         )
