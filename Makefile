@@ -13,6 +13,11 @@ NANODET_BIN_SHA256 := 5d0e4f8c4eded666287330be03017d494787d35f523fd77ca23f59db98
 GLTF := $(VENV)/share/humanscene/gltf
 GLTF_PACKAGE := gltf-validator@2.0.0-dev.3.10
 
+# puppeteer-core (Apache-2.0), for the browser test of `humanscene view`
+# (make test-all; it drives the system's chromium)
+BROWSER := $(VENV)/share/humanscene/browser
+BROWSER_PACKAGE := puppeteer-core@24.43.1
+
 .PHONY: install demo test test-all lint format bench clean
 
 install: $(STAMP)
@@ -39,13 +44,18 @@ $(GLTF)/node_modules/gltf-validator/package.json:
 	npm install --silent --no-audit --no-fund --prefix $(GLTF).tmp $(GLTF_PACKAGE)
 	rm -rf $(GLTF) && mv $(GLTF).tmp $(GLTF)
 
+$(BROWSER)/node_modules/puppeteer-core/package.json:
+	rm -rf $(BROWSER).tmp && mkdir -p $(BROWSER).tmp
+	npm install --silent --no-audit --no-fund --prefix $(BROWSER).tmp $(BROWSER_PACKAGE)
+	rm -rf $(BROWSER) && mv $(BROWSER).tmp $(BROWSER)
+
 demo: $(STAMP)
 	$(VENV)/bin/humanscene demo --out outputs/demo
 
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-test-all: $(STAMP)
+test-all: $(STAMP) $(BROWSER)/node_modules/puppeteer-core/package.json
 	$(PY) -m pytest -q -m ""
 
 lint: $(STAMP)
