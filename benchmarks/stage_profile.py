@@ -3,11 +3,13 @@ its steps labelled (image conversion, BlazePose, crops, each trunk,
 RelationNet, regressors, box decoding, body model, refinement, template
 meshes, consistency, Scene building), on `humanscene bench`'s frame.
 
-    python benchmarks/profile.py [--config shipped|paper] [--frames 10] [--no-refine]
+    python benchmarks/stage_profile.py [--config shipped|paper] [--frames 10] [--no-refine]
 
 Prints, per label, the milliseconds per frame (a label's time includes the
 labels inside it) and its share of the frame, and the busiest torch
-operators outside any network.
+operators. The profiler adds a few microseconds to every operator, so steps
+made of many small ones (the refinement: about 1,100 per Adam step) read
+slower here than in ``humanscene bench``; compare shares within one run.
 """
 
 from __future__ import annotations
