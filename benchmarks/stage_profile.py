@@ -3,7 +3,8 @@ its steps labelled (image conversion, BlazePose, crops, each trunk,
 RelationNet, regressors, box decoding, body model, refinement, template
 meshes, consistency, Scene building), on `humanscene bench`'s frame.
 
-    python benchmarks/stage_profile.py [--config shipped|paper] [--frames 10] [--no-refine]
+    python benchmarks/stage_profile.py [--config shipped|paper] [--frames N]
+        [--no-refine]
 
 Prints, per label, the milliseconds per frame (a label's time includes the
 labels inside it) and its share of the frame, and the busiest torch
