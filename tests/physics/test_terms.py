@@ -1,3 +1,6 @@
+import math
+
+import pytest
 import torch
 
 from humanscene.geometry.boxes import Box3D
@@ -52,3 +55,23 @@ def test_the_floor_and_the_robust_gap(chair):
     assert abs(float(off_floor(boxes)) - 0.01) < 1e-6  # 10 cm over the floor
     gap = robust_gap(torch.tensor([0.0, 0.05, 5.0]), 0.05)
     assert gap[0] == 0 and abs(float(gap[1]) - 0.5) < 1e-6 and gap[2] > 0.99
+
+
+def test_boxes_overlap_is_the_separating_axis_depth():
+    from humanscene.metrics.evaluator import overlapping_pairs
+    from humanscene.physics.terms import boxes_overlap
+
+    def box(x: float, yaw: float = 0.0) -> Box3D:
+        return Box3D.from_yaw(torch.tensor([x, 0.0, 0.5]), torch.ones(3),
+                              torch.tensor(yaw))  # fmt: skip
+
+    cases = [(0.9, 0.0, 0.1), (1.0, 0.0, 0.0), (1.1, 0.0, 0.0),  # squares side by side
+             (1.1, math.pi / 4, 0.5 * 2**0.5 + 0.5 - 1.1),  # a turned one's corner in
+             (1.25, math.pi / 4, 0.0)]  # fmt: skip
+    for x, yaw, depth in cases:
+        boxes = Box3D.stack([box(0.0), box(x, yaw)])
+        assert float(boxes_overlap(boxes)) == pytest.approx(depth**2, abs=1e-6)
+        assert overlapping_pairs(boxes)[0] == (depth > 1e-6)  # what the metric counts
+    above = Box3D.stack([box(0.0), Box3D.from_yaw(torch.tensor([0.0, 0, 1.6]),
+                         torch.ones(3), torch.tensor(0.0))])  # fmt: skip
+    assert float(boxes_overlap(above)) == 0.0 and float(boxes_overlap(above, 0.2)) > 0

@@ -9,7 +9,8 @@ root position and each object's centre, yaw and size (log scale), minimising
   surface move to it (PROX's contact term, per segment); the segments the
   contact head predicts touching are pulled onto it however far (POSA's
   contact term on predicted contact),
-- objects overlapping one another, and objects' bottoms off the floor,
+- objects' parts overlapping one another, whole boxes interpenetrating,
+  and objects' bottoms off the floor,
 - disagreement with the image: each person's projected joints against where
   the network put them, each object's projected box against its 2D box,
 - the distance from the networks' output.
@@ -32,6 +33,7 @@ from humanscene.geometry.sdf import box_signed_distance
 from humanscene.geometry.transforms import invert_rigid, project, transform_points
 from humanscene.physics.terms import (
     PartLayout,
+    boxes_overlap,
     objects_overlap,
     off_floor,
     other_objects,
@@ -64,6 +66,11 @@ class RefineConfig:
     """Weight per metre of the gap of the segments predicted touching (the
     contact head's), pulled onto the nearest surface however far."""
     overlap: float = 100.0
+    box_overlap: float = 1000.0
+    """Weight of the whole boxes' interpenetration (their separating-axis
+    depth plus ``box_margin``, squared): what the overlapping-pairs metric
+    counts, where the part term allows a chair under a table's top."""
+    box_margin: float = 0.005
     floor: float = 1000.0
     person_image: float = 10000.0
     object_image: float = 10.0
@@ -230,6 +237,10 @@ def refine_scene(
             ).sum(-1)  # fmt: skip
             if config.overlap:
                 out["overlap"] = config.overlap * objects_overlap(parts, other)
+            if config.box_overlap:
+                out["box_overlap"] = config.box_overlap * boxes_overlap(
+                    boxes, config.box_margin
+                )
             out["floor"] = config.floor * off_floor(boxes)
             out["object_image"] = config.object_image * (error * in_front).sum()
             out["object_move"] = (

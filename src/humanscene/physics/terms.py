@@ -110,6 +110,32 @@ def objects_overlap(parts: Box3D, other: Tensor) -> Tensor:
     return depth.amax(dim=-1).sum()
 
 
+def boxes_overlap(boxes: Box3D, margin: float = 0.0) -> Tensor:
+    """Sum over pairs of gravity-aligned boxes of the squared depth by which
+    they interpenetrate (0 for boxes apart): the separating-axis depth, the
+    least overlap of their extents along the four edge directions of the two
+    footprints and the vertical, plus ``margin``. What the overlapping-pairs
+    metric counts (docs/spec.md §13)."""
+    count = len(boxes)
+    if count < 2:
+        return boxes.size.new_zeros(())
+    a, b = torch.triu_indices(count, count, offset=1, device=boxes.size.device)
+    axes_xy = boxes.rotation[..., :2, :2]  # (M, 2, 2): columns, the footprint's edges
+    half = boxes.size[:, :2] / 2
+    normals = torch.cat([axes_xy[a], axes_xy[b]], dim=-1).transpose(-1, -2)  # (P, 4, 2)
+
+    def extent(index: Tensor) -> Tensor:  # (P, 4): half width along each normal
+        return ((normals @ axes_xy[index]).abs() * half[index][:, None, :]).sum(-1)
+
+    gap = (normals @ (boxes.center[b, :2] - boxes.center[a, :2])[..., None])[..., 0]
+    overlap_xy = extent(a) + extent(b) - gap.abs()  # (P, 4)
+    overlap_z = (boxes.size[a, 2] + boxes.size[b, 2]) / 2 - (
+        boxes.center[b, 2] - boxes.center[a, 2]
+    ).abs()
+    depth = torch.cat([overlap_xy, overlap_z[:, None]], dim=1).amin(dim=1)
+    return (depth + margin).clamp_min(0).square().sum()
+
+
 def off_floor(objects: Box3D, floor_z: float = 0.0) -> Tensor:
     """Sum of squared heights of the objects' bottoms over (or under) the floor."""
     bottom = objects.center[:, 2] - objects.size[:, 2] / 2
