@@ -52,6 +52,7 @@ from humanscene.train.corruptions import (
     random_corruption,
     random_rigid_motion,
 )
+from humanscene.train.recipe import placement
 
 CHECKPOINT = "discriminator.pt"
 
@@ -252,14 +253,9 @@ def run_train_discriminator(
     train_loader = _PairLoader(
         splits["train"], graph, config.batch_size, config.seed, True, config.augment
     )
-    where = config.trainer
     trainer = L.Trainer(
         max_epochs=config.epochs,
-        max_steps=where.max_steps,
-        accelerator=where.accelerator,
-        devices=where.devices,
-        num_nodes=where.num_nodes,
-        strategy=where.strategy,
+        **placement(config.trainer),
         logger=[
             CSVLogger(out, name="logs"),
             TensorBoardLogger(out, name="tensorboard"),

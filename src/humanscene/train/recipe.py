@@ -24,7 +24,7 @@ import torch
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from torch import Tensor
 
-from humanscene.config import NetworkTrainConfig, save_config
+from humanscene.config import NetworkTrainConfig, TrainerConfig, save_config
 from humanscene.data.frames import ObjectFrames, frame_loader, split_frames
 from humanscene.errors import InputError
 from humanscene.files import read_torch_file, write_atomic
@@ -67,6 +67,18 @@ class EpochCheckpoint(L.Callback):
             os.replace(staging, self.path)
 
 
+def placement(where: TrainerConfig) -> dict:
+    """Lightning Trainer arguments of the ``trainer`` settings: where and how
+    long training runs (every trainer's, the discriminator's too)."""
+    return {
+        "max_steps": where.max_steps,
+        "accelerator": where.accelerator,
+        "devices": where.devices,
+        "num_nodes": where.num_nodes,
+        "strategy": where.strategy,
+    }
+
+
 def make_trainer(
     out: Path,
     config: NetworkTrainConfig,
@@ -81,16 +93,13 @@ def make_trainer(
     CSV and TensorBoard logs under ``out`` and ``checkpoints/last.ckpt`` for
     resuming, both from rank 0, and the config's time budget."""
     where = config.trainer
-    strategy, processes = where.strategy, where.devices * where.num_nodes
-    if strategy == "ddp" and config.gan:  # the discriminator's own step
-        strategy = "ddp_find_unused_parameters_true"
+    settings = placement(where)
+    if where.strategy == "ddp" and config.gan:  # the discriminator's own step
+        settings["strategy"] = "ddp_find_unused_parameters_true"
+    processes = where.devices * where.num_nodes
     return L.Trainer(
         max_epochs=config.epochs,
-        max_steps=where.max_steps,
-        accelerator=where.accelerator,
-        devices=where.devices,
-        num_nodes=where.num_nodes,
-        strategy=strategy,
+        **settings,
         sync_batchnorm=on_gpu(where.accelerator) and processes > 1,
         use_distributed_sampler=False,  # the loaders shard themselves
         precision=config.precision,
