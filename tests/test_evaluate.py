@@ -52,3 +52,25 @@ def test_eval_errors_are_named(synth_root, extra, message, tmp_path, capsys):
     assert main(args) != 0
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_box_masks_are_for_scene_and_object_evaluations(synth_root, tmp_path, capsys):
+    args = ["eval", "human", "--data", str(synth_root), "--masks", "box",
+            "--out", str(tmp_path / "out")]  # fmt: skip
+    assert main(args) != 0
+    assert "--masks applies to eval scene and eval object" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_scene_evaluation_from_boxes_alone(synth_root, tiny_checkpoints, tmp_path):
+    """--masks box: the Reconstructor sees the true 2D boxes and no masks."""
+    out = tmp_path / "eval"
+    code = main([
+        "eval", "--data", str(synth_root), "--split", "all", "--limit", "1",
+        "--object-ckpt", str(tiny_checkpoints / "objectnet.pt"),
+        "--human-ckpt", str(tiny_checkpoints / "humannet.pt"), "--masks", "box",
+        "--no-refine", "--out", str(out),
+    ])  # fmt: skip
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["masks"] == "box" and 0 <= metrics["iou3d"] <= 1

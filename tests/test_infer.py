@@ -302,15 +302,12 @@ def test_reconstructs_a_real_photo_with_the_shipped_weights(tmp_path, finder):
         assert scene.meta["detections"].startswith("found by NanoDet")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the shipped HumanNet puts her head on her face but the body too far "
-    "away: its shoulders project 80 px apart, hers are 340 (README, known problems)",
-)
 def test_a_portrait_body_has_her_shoulders(tmp_path):
     """The body's shoulders project onto hers, where BlazePose puts them,
-    within a tenth of the box."""
+    within a tenth of the box (HumanNet alone puts them 80 px apart, hers are
+    340: the keypoint fit turns and moves the body onto her torso)."""
     human, joints, scene = reconstruct_grace_hopper(tmp_path, "hand-written box")
+    assert scene.meta["keypoint_fit"][0]["move_m"] > 0.2
     shoulders = scene.camera.project(joints[[16, 17]])
     seen = human.keypoints2d[[11, 12], :2]  # BlazePose's left and right shoulder
     side = float((human.box2d[2:] - human.box2d[:2]).max())
@@ -376,7 +373,7 @@ def test_the_joint_refinement_moves_people_and_furniture_toward_plausible(
     image, truth = frame
     refining = Reconstructor(
         reconstructor.object_net, reconstructor.human_net, reconstructor.body,
-        "32", refine=RefineConfig(),
+        "32", refine=RefineConfig(keypoint_fit=False),
     )  # fmt: skip
     detections = Detections.from_scene(truth)
     plain = reconstructor(image, detections, truth.camera)
@@ -392,6 +389,7 @@ def test_the_joint_refinement_moves_people_and_furniture_toward_plausible(
     assert off_floor(scene.objects) < 0.9 * off_floor(plain.objects)
     assert all(obj.params["template"] for obj in scene.objects)
     assert "refine" in scene.meta["seconds"] and "refine" not in plain.meta
+    assert "keypoint_fit" not in scene.meta and "keypoint_fit" not in plain.meta
     moved = scene.humans[0].transl - plain.humans[0].transl
     assert float(moved.norm()) < 0.5
 

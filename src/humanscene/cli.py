@@ -181,13 +181,17 @@ def run_eval_command(args: argparse.Namespace) -> int:
         metrics = run_eval(
             args.data, args.out, args.split, args.object_ckpt, args.human_ckpt,
             args.precision, args.limit, progress=sys.stderr.isatty(),
-            refine=args.refine,
+            refine=args.refine, masks=args.masks,
         )  # fmt: skip
         print(report_markdown({"humanscene": metrics}).split("## humanscene:")[0])
         print(f"wrote {args.out}/metrics.json, report.md, plots, qualitative.png")
         return 0
     if args.object_ckpt or args.human_ckpt:
         raise InputError(f"eval {args.module} takes --ckpt")
+    if args.masks != "true" and args.module != "object":
+        raise InputError(
+            f"--masks applies to eval scene and eval object, not {args.module}"
+        )
     import json
 
     from humanscene.files import check_writable, write_all_atomic
@@ -208,7 +212,7 @@ def run_eval_command(args: argparse.Namespace) -> int:
 
         net = load_object_net(args.ckpt)
         frames = ObjectFrames(args.data, args.split, load_body_model("anny"))
-        metrics = evaluate_object_net(net, frames)
+        metrics = evaluate_object_net(net, frames, masks=args.masks)
         text = object_metrics_markdown(metrics)
     elif args.module == "layout":
         from humanscene.data.frames import LayoutFrames
@@ -536,6 +540,11 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--object-ckpt", help="scene: ObjectNet (default: shipped)")
     evaluate.add_argument("--human-ckpt", help="scene: HumanNet (default: shipped)")
     evaluate.add_argument("--precision", choices=["bf16", "32"], default="bf16")
+    evaluate.add_argument(
+        "--masks", choices=["true", "box"], default="true",
+        help="scene|object: the objects' true occlusion masks, or their filled "
+        "2D boxes as a detector gives them (people: BlazePose's masks)",
+    )  # fmt: skip
     _refine_flag(evaluate)
     evaluate.add_argument("--limit", type=int, help="scene: only the first N frames")
     evaluate.add_argument(

@@ -28,6 +28,7 @@ from torch import Tensor
 from tqdm import tqdm
 
 from humanscene.constants import OBJECT_CATEGORIES
+from humanscene.data.crops import box_occlusion
 from humanscene.data.detections import Detections
 from humanscene.data.frames import (
     HumanBatch,
@@ -72,14 +73,32 @@ SHEET_FRAMES = 6  # rows of the qualitative sheet
 # ---------------------------------------------------------------- one network
 
 
+MASKS = ("true", "box")
+"""Occlusion masks an evaluation gives ObjectNet: the true amodal ones minus
+the person (the paper's protocol), or the filled 2D boxes minus the person
+(what a real detector's boxes give)."""
+
+
+def check_masks(masks: str) -> None:
+    if masks not in MASKS:
+        raise InputError(f"masks must be one of {list(MASKS)}; got {masks!r}")
+
+
 @torch.no_grad()
-def predict_boxes(net: ObjectNet, batch: ObjectBatch) -> Box3D:
-    """World boxes (K,) of a batch's objects from their given 2D boxes."""
-    crops, masks = object_net_inputs(
-        net, batch.images, batch.boxes2d, batch.frames, batch.occlusion
+def predict_boxes(net: ObjectNet, batch: ObjectBatch, masks: str = "true") -> Box3D:
+    """World boxes (K,) of a batch's objects from their given 2D boxes and
+    ``masks`` (see ``MASKS``)."""
+    occlusion = batch.occlusion
+    if masks == "box":
+        height, width = batch.images.shape[-2:]
+        occlusion = box_occlusion(
+            batch.boxes2d, batch.frames, batch.person_masks, height, width
+        )
+    crops, mask_crops = object_net_inputs(
+        net, batch.images, batch.boxes2d, batch.frames, occlusion
     )
     pred = net(
-        crops, masks, batch.boxes2d, batch.categories, batch.frames, batch.K,
+        crops, mask_crops, batch.boxes2d, batch.categories, batch.frames, batch.K,
         batch.world_from_camera,
     )  # fmt: skip
     return decode_boxes(
@@ -100,9 +119,11 @@ def predict_people(net: HumanNet, body, batch: HumanBatch):
     return *camera_frame_body(body, params), params
 
 
-def add_object_batch(evaluator: Evaluator, net: ObjectNet, batch: ObjectBatch) -> None:
+def add_object_batch(
+    evaluator: Evaluator, net: ObjectNet, batch: ObjectBatch, masks: str = "true"
+) -> None:
     """Score ObjectNet's boxes for a batch of frames, frame by frame."""
-    pred = predict_boxes(net, batch).to(torch.float32)
+    pred = predict_boxes(net, batch, masks).to(torch.float32)
     height, width = batch.images.shape[-2:]
     for frame in range(len(batch.images)):
         chosen = batch.frames == frame
@@ -144,14 +165,20 @@ def add_person_batch(
     )  # fmt: skip
 
 
-def evaluate_object_net(net: ObjectNet, frames: ObjectFrames, batch: int = 8) -> dict:
-    """Box metrics of ObjectNet over a split, from the true 2D boxes and
-    occlusion masks (the paper's Table 1 protocol)."""
+def evaluate_object_net(
+    net: ObjectNet, frames: ObjectFrames, batch: int = 8, masks: str = "true"
+) -> dict:
+    """Box metrics of ObjectNet over a split, from the true 2D boxes and the
+    true occlusion masks (the paper's Table 1 protocol) or box ones
+    (``masks``, see ``MASKS``)."""
+    check_masks(masks)
     net.eval()
     evaluator = Evaluator(physical=False)
     for b in frame_loader(frames, batch):
-        add_object_batch(evaluator, net, b)
-    return evaluator.summary()
+        add_object_batch(evaluator, net, b, masks)
+    summary = evaluator.summary()
+    summary["masks"] = masks
+    return summary
 
 
 def evaluate_human_net(net: HumanNet, body, frames: HumanFrames, batch: int = 16):
@@ -248,9 +275,13 @@ def run_eval(
     sheet_frames: int = SHEET_FRAMES,
     progress: bool = True,
     refine: bool = True,
+    masks: str = "true",
 ) -> dict:
     """Evaluate the Reconstructor on a split (with the joint refinement unless
-    ``refine`` is False); write the report; return metrics."""
+    ``refine`` is False); write the report; return metrics. ``masks="box"``
+    gives it the true 2D boxes alone, as a real detector would: objects get
+    their filled boxes, people BlazePose's masks."""
+    check_masks(masks)
     if limit is not None and limit < 1:
         raise InputError(f"--limit must be at least 1; got {limit}")
     if not Path(data).is_dir():
@@ -267,14 +298,17 @@ def run_eval(
         sample = frames[i]
         truth = sample.scene
         image = sample.image.numpy()
-        detections = Detections.from_scene(truth, sample.amodal, sample.visible)
+        if masks == "true":
+            detections = Detections.from_scene(truth, sample.amodal, sample.visible)
+        else:
+            detections = Detections.from_scene(truth)
         pred = reconstructor(image, detections, truth.camera)
         evaluator.add(pred, truth, pred.meta["seconds"]["total"])
         if i in shown:
             sheet.append(comparison_row(image, pred, truth, reconstructor.body))
     metrics = evaluator.summary()
     metrics["split"], metrics["precision"] = split, precision
-    metrics["refine"] = refine
+    metrics["refine"], metrics["masks"] = refine, masks
     runs = {"humanscene": metrics}
     write_all_atomic(out, {
         "metrics.json": json.dumps(metrics, indent=1),

@@ -27,6 +27,7 @@ import torch
 from torch import Tensor
 
 from humanscene.body import BodyModel
+from humanscene.constants import BLAZEPOSE_LANDMARKS as LANDMARKS
 from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.data.crops import box_masks, image_tensor, occlusion_masks
 from humanscene.data.detect import PoseFinder, estimate_tensors
@@ -35,6 +36,7 @@ from humanscene.errors import InputError
 from humanscene.furniture import template_furniture
 from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.boxes2d import box_size
+from humanscene.geometry.rotations import matrix_to_axis_angle
 from humanscene.metrics.consistency import keypoint_error, mask_iou
 from humanscene.models.checkpoints import (
     load_human_net,
@@ -56,6 +58,7 @@ from humanscene.models.layout_net import (
 )
 from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
+from humanscene.physics.keypoint_fit import fit_to_keypoints
 from humanscene.physics.refine import RefineConfig, refine_scene
 from humanscene.physics.terms import PartLayout
 from humanscene.render.renderer import Renderer, RenderMesh, View
@@ -284,6 +287,12 @@ class Reconstructor:
                 images, people, seen, boxes2d, K, world_from_camera
             )
             stages["human"] = time.perf_counter() - t0
+            if self.refine is not None and self.refine.keypoint_fit:
+                t0 = time.perf_counter()
+                pred, people_cam = self._keypoint_fit(
+                    pred, people_cam, people, seen, K, meta
+                )
+                stages["keypoint_fit"] = time.perf_counter() - t0
             if world_from_camera is None and self.human_net.floor_encoder is not None:
                 meta["person_floor"] = (
                     "camera pose unknown: the bodies were placed without floor "
@@ -384,6 +393,35 @@ class Reconstructor:
             )  # fmt: skip
             pred = self.human_net(**inputs)
         return pred, camera_frame_body(self.body, pred)
+
+    @staticmethod
+    def _keypoint_fit(pred, people_cam, people, seen, K, meta: dict):
+        """HumanNet's output and bodies with each person BlazePose sees turned
+        and moved onto its torso keypoints (a Detection's own keypoints
+        stand in for BlazePose's where it found nothing)."""
+        vertices, joints = people_cam
+        keypoints = torch.zeros(len(people), LANDMARKS, 3)
+        for p, person in enumerate(people):
+            given = person.keypoints if seen[p] is None else seen[p].keypoints
+            if given is not None:
+                keypoints[p] = given
+        boxes = torch.stack([p.box2d for p in people])
+        fit = fit_to_keypoints(joints, keypoints, boxes, K)
+        pelvis = joints[:, 0].float()
+        moved = (fit.apply(vertices.float(), pelvis), fit.apply(joints.float(), pelvis))
+        turn = CAMERA_FROM_BODY
+        root = turn.T @ fit.rotation @ turn @ pred.pose[:, 0].float()
+        pose = torch.cat([root[:, None].to(pred.pose), pred.pose[:, 1:]], dim=1)
+        transl = (pred.transl.float() + fit.translation).to(pred.transl)
+        angles = torch.rad2deg(matrix_to_axis_angle(fit.rotation).norm(dim=-1))
+        meta["keypoint_fit"] = [
+            {"turn_deg": round(float(a), 1), "move_m": round(float(m), 3)}
+            if done else None
+            for a, m, done in zip(
+                angles, fit.translation.norm(dim=-1), fit.fitted, strict=True
+            )
+        ]  # fmt: skip
+        return dataclasses.replace(pred, pose=pose, transl=transl), moved
 
     def _consistency(self, people, seen, people_cam, camera: Camera) -> list[dict]:
         """Per person: the 2D joint error against BlazePose's keypoints (over

@@ -66,18 +66,35 @@ def test_a_share_of_training_masks_become_the_box_minus_the_person(frames):
     height, width = batch.occlusion.shape[-2:]
     everything = ObjectModule(tiny("model.mask=true", "box_mask_share=1"))
     boxes2d = everything.jittered(batch.boxes2d, batch.images)
-    masks = everything.box_occlusion(batch, boxes2d)
+    masks = everything.training_occlusion(batch, boxes2d)
     person = batch.person_masks[batch.frames]
     assert torch.equal(masks, box_masks(boxes2d, height, width) & ~person)
     assert person.any() and not (masks & person).any()
     assert not torch.equal(masks, batch.occlusion)
     none = ObjectModule(tiny("model.mask=true"))
-    assert none.box_occlusion(batch, boxes2d) is batch.occlusion
+    assert none.training_occlusion(batch, boxes2d) is batch.occlusion
     half = ObjectModule(tiny("model.mask=true", "box_mask_share=0.5"))
-    mixed = half.box_occlusion(batch, boxes2d)
+    mixed = half.training_occlusion(batch, boxes2d)
     boxed = (mixed == masks).flatten(1).all(1)
     true = (mixed == batch.occlusion).flatten(1).all(1)
     assert (boxed | true).all()
+
+
+def test_evaluation_with_box_masks_gives_the_network_boxes_minus_the_person(frames):
+    """masks="box" changes a masked network's boxes, not an unmasked one's;
+    an unknown protocol is refused."""
+    from humanscene.evaluate import evaluate_object_net, predict_boxes
+
+    batch = collate_objects([frames[i] for i in range(2)])
+    torch.manual_seed(0)
+    masked = ObjectModule(tiny("model.mask=true")).net.eval()
+    plain = ObjectModule(tiny()).net.eval()
+    true, boxed = (predict_boxes(masked, batch, m).center for m in ("true", "box"))
+    assert not torch.allclose(true, boxed)
+    same = (predict_boxes(plain, batch, m).center for m in ("true", "box"))
+    assert torch.equal(*same)
+    with pytest.raises(InputError, match="masks must be one of"):
+        evaluate_object_net(plain, frames, masks="amodal")
 
 
 def test_gan_switch_adds_a_generator_gradient(frames):
@@ -158,6 +175,12 @@ def test_a_short_run_resumes_and_reloads(synth_root, tmp_path, capsys):
         json.loads((out / "metrics.json").read_text())["objects"] == metrics["objects"]
     )
     assert "| all |" in capsys.readouterr().out
+    boxed = tmp_path / "eval_box"
+    command = ["eval", "object", "--data", str(synth_root), "--split", "test",
+               "--ckpt", str(tmp_path / "objectnet.pt"), "--masks", "box",
+               "--out", str(boxed)]  # fmt: skip
+    assert main(command) == 0
+    assert json.loads((boxed / "metrics.json").read_text())["masks"] == "box"
 
 
 def test_bad_inputs_give_clear_errors(synth_root, tmp_path, capsys):

@@ -79,3 +79,12 @@ def box_masks(boxes: Tensor, height: int, width: int) -> Tensor:
     xs = torch.arange(width, device=boxes.device)[None, None, :] + 0.5
     b = boxes[:, :, None, None]
     return (xs >= b[:, 0]) & (xs < b[:, 2]) & (ys >= b[:, 1]) & (ys < b[:, 3])
+
+
+def box_occlusion(
+    boxes: Tensor, frames: Tensor, person_masks: Tensor, height: int, width: int
+) -> Tensor:
+    """Occlusion masks (K, H, W) from boxes alone, as a real detector gives
+    them: each object's filled 2D box (K, 4) minus the visible person of its
+    frame (``person_masks`` (B, H, W), ``frames`` (K,) indexing them)."""
+    return box_masks(boxes, height, width) & ~person_masks[frames]

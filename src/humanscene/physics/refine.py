@@ -48,6 +48,9 @@ SEGMENT_SAMPLES = 60  # vertices per contact segment in the contact term
 class RefineConfig:
     """Steps, step size and the weights of the terms (docs/spec.md §13)."""
 
+    keypoint_fit: bool = True
+    """First turn and move each person onto BlazePose's torso keypoints
+    (:mod:`humanscene.physics.keypoint_fit`), where it sees them."""
     steps: int = 10
     """Adam steps."""
     lr: float = 0.02

@@ -20,7 +20,7 @@ from torch import Tensor
 from humanscene.body import load_body_model
 from humanscene.config import ObjectTrainConfig
 from humanscene.data.augment import photometric
-from humanscene.data.crops import box_masks
+from humanscene.data.crops import box_occlusion
 from humanscene.data.frames import ObjectBatch, ObjectFrames
 from humanscene.evaluate import add_object_batch, evaluate_object_net
 from humanscene.losses.object import ObjectLossTerms, object_loss_terms
@@ -95,14 +95,14 @@ class ObjectModule(AdversarialModule):
         fake = self.frame_graphs(fake_boxes.to(torch.float32), *args)
         return real, fake
 
-    def box_occlusion(self, batch: ObjectBatch, boxes2d: Tensor) -> Tensor:
+    def training_occlusion(self, batch: ObjectBatch, boxes2d: Tensor) -> Tensor:
         """The batch's occlusion masks with a ``box_mask_share`` of them made
         the filled box minus the person (what inference uses without masks)."""
         share = self.config.box_mask_share
         if share <= 0 or self.net.mask_encoder is None:
             return batch.occlusion
         height, width = batch.occlusion.shape[-2:]
-        boxed = box_masks(boxes2d, height, width) & ~batch.person_masks[batch.frames]
+        boxed = box_occlusion(boxes2d, batch.frames, batch.person_masks, height, width)
         drawn = torch.rand(len(boxes2d), generator=self.generator) < share
         return torch.where(
             drawn.to(boxed.device)[:, None, None], boxed, batch.occlusion
@@ -110,7 +110,7 @@ class ObjectModule(AdversarialModule):
 
     def training_step(self, batch: ObjectBatch, _):
         boxes2d = self.jittered(batch.boxes2d, batch.images)
-        occlusion = self.box_occlusion(batch, boxes2d)
+        occlusion = self.training_occlusion(batch, boxes2d)
         if self.config.photometric:
             batch = replace(batch, images=photometric(batch.images, self.generator))
         loss, pred, terms = self.object_loss(batch, boxes2d, occlusion)
