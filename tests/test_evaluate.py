@@ -74,3 +74,4 @@ def test_a_scene_evaluation_from_boxes_alone(synth_root, tiny_checkpoints, tmp_p
     assert code == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["masks"] == "box" and 0 <= metrics["iou3d"] <= 1
+    assert "true 2D boxes without masks" in (out / "report.md").read_text()

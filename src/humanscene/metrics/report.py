@@ -84,8 +84,15 @@ def report_markdown(runs: dict[str, dict], source: str = "") -> str:
     """The paper's tables (1, 3, 4, 6) for one or more evaluated runs (name ->
     metrics), then per category, per interaction and physical scores of each."""
     parts = [f"# Evaluation{f' on {source}' if source else ''}\n"]
+    boxes_alone = {m.get("masks") for m in runs.values()} == {"box"}
+    protocol = (
+        "true 2D boxes without masks (the objects' filled boxes minus "
+        "BlazePose's person masks, as a detector gives them), true camera"
+        if boxes_alone
+        else "true 2D boxes and masks, true camera (the paper's Table 1)"
+    )
     parts.append(
-        "Protocol: true 2D boxes and masks, true camera (the paper's Table 1). "
+        f"Protocol: {protocol}. "
         "IoU2D (BEV) is the bird's-eye-view IoU (the paper's IoU2D); image IoU "
         "compares the image boxes of the predicted and true 3D boxes. Physical "
         "scores: the predicted body against the predicted objects and floor.\n"
