@@ -26,8 +26,8 @@ def test_a_tiny_bench_times_both_configurations():
         assert 0 < row["median_s"] <= row["p90_s"] + 1e-9
         assert row["ratio"] == pytest.approx(row["median_s"] / reference)
         assert row["first_frame_s"] > 0
-        assert set(row["stages"]) == {
-            "blazepose", "human", "consistency", "objects", "refine"}  # fmt: skip
+        assert set(row["stages"]) == {"blazepose", "human", "keypoint_fit",
+                                      "consistency", "objects", "refine"}  # fmt: skip
 
 
 @pytest.mark.slow
