@@ -103,7 +103,7 @@ def test_without_a_camera_pose_layoutnet_gives_it_and_the_room(
     image, truth = frame
     scene = with_layout(image, Detections.from_scene(truth))
     assert scene.meta["layout"].startswith("LayoutNet: pitch")
-    assert "largest person's up" in scene.meta["camera_pose"]  # with people, theirs
+    assert "the largest person in view" in scene.meta["camera_pose"]  # with people
     furniture = with_layout(
         image, Detections(objects=Detections.from_scene(truth).objects)
     )

@@ -1,19 +1,24 @@
-"""The Reconstructor: one image and its 2D detections -> a Scene, no optimisation.
+"""The Reconstructor: one image and its 2D detections -> a Scene.
 
 Per frame: BlazePose runs in each person's box (their keypoints, world
 landmarks and mask: the shipped HumanNet's inputs); HumanNet regresses every
 person in the camera frame in one batch (each one's relation feature reads
 all the object boxes). The camera's pose is the given one; without one, the
-largest person's (gravity = the body's up, the floor under its lowest
-vertex; focal length from the image size, docs/spec.md §7), or without
+largest person's in view (gravity = its up as HumanNet gives it, before the
+keypoint fit; the floor under its lowest vertex; focal length from the
+image size, docs/spec.md §7), or without
 people LayoutNet's from the whole image where one is loaded (docs/spec.md
 §12), else level at 1.5 m. LayoutNet also gives the room's layout box.
 ObjectNet then turns every object crop (one batch) into a world box, and each
 box gets its category's template mesh stretched to fill it (parametric
 parts, kept in ``SceneObject.params``). Each person's consistency with
 BlazePose (projected joints against its keypoints, the rendered body against
-its mask) goes into ``meta["consistency"]``. Preprocessing is the training
-code's (``object_net_inputs``, ``human_net_inputs``).
+its mask) goes into ``meta["consistency"]``. With ``refine`` (the default
+of ``from_checkpoint``) each person is first turned and moved onto
+BlazePose's torso keypoints (:mod:`humanscene.physics.keypoint_fit`), and
+the frame is refined at the end (:mod:`humanscene.physics.refine`); without
+it the output is the networks' alone. Preprocessing is the training code's
+(``object_net_inputs``, ``human_net_inputs``).
 """
 
 from __future__ import annotations
@@ -287,25 +292,26 @@ class Reconstructor:
                 images, people, seen, boxes2d, K, world_from_camera
             )
             stages["human"] = time.perf_counter() - t0
+            if world_from_camera is None and self.human_net.floor_encoder is not None:
+                meta["person_floor"] = (
+                    "camera pose unknown: the bodies were placed without floor "
+                    "information"
+                )
+            network_roots = pred.pose[:, 0]
             if self.refine is not None and self.refine.keypoint_fit:
                 t0 = time.perf_counter()
                 pred, people_cam = self._keypoint_fit(
                     pred, people_cam, people, seen, K, meta
                 )
                 stages["keypoint_fit"] = time.perf_counter() - t0
-            if world_from_camera is None and self.human_net.floor_encoder is not None:
-                meta["person_floor"] = (
-                    "camera pose unknown: the bodies were placed without floor "
-                    "information"
-                )
             if world_from_camera is None:
-                boxes = torch.stack([p.box2d for p in people])
+                boxes = torch.stack([clip_box(p.box2d, width, height) for p in people])
                 first = int(box_size(boxes).prod(dim=1).argmax())
-                up = CAMERA_FROM_BODY @ pred.pose[first, 0] @ torch.tensor([0.0, 0, 1])
+                up = CAMERA_FROM_BODY @ network_roots[first] @ torch.tensor([0.0, 0, 1])
                 world_from_camera = camera_pose_from_body(people_cam[0][first], up)
                 meta["camera_pose"] = (
-                    "estimated: gravity from the largest person's up direction, the "
-                    "floor under their lowest vertex"
+                    "estimated: gravity from the up direction HumanNet gave the "
+                    "largest person in view, the floor under their lowest vertex"
                 )
             count = len(people)
             pose, transl = pose_in_world(
