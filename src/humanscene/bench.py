@@ -3,12 +3,13 @@ stages, at the paper configuration and with the shipped weights.
 
 A frame is one person and 8 objects in a ``width`` x ``height`` image, with a
 known camera (the estimated-camera path adds no network work). "shipped"
-runs the shipped weights (ObjectNet light, HumanNet photo); the paper
+runs the shipped weights (both of the photo configuration); the paper
 configuration (not shipped: its networks are over the size limit) runs
 freshly initialised networks, which take the same time. Stages are those the
 Reconstructor records in ``Scene.meta["seconds"]``: ``blazepose`` (BlazePose
 in the person's box), ``human`` (crop, HumanNet, body model),
-``consistency`` (the body rendered against BlazePose's view), ``objects``
+``keypoint_fit`` (the body onto BlazePose's torso keypoints, unless the
+refinement is off), ``consistency`` (the body rendered against BlazePose's view), ``objects``
 (crops, ObjectNet, box decoding, template meshes), ``refine`` (the joint
 refinement, unless turned off) and ``total``.
 """
