@@ -9,9 +9,9 @@ freshly initialised networks, which take the same time. Stages are those the
 Reconstructor records in ``Scene.meta["seconds"]``: ``blazepose`` (BlazePose
 in the person's box), ``human`` (crop, HumanNet, body model),
 ``keypoint_fit`` (the body onto BlazePose's torso keypoints, unless the
-refinement is off), ``consistency`` (the body rendered against BlazePose's view), ``objects``
-(crops, ObjectNet, box decoding, template meshes), ``refine`` (the joint
-refinement, unless turned off) and ``total``.
+refinement is off), ``consistency`` (the body rendered against BlazePose's
+view), ``objects`` (crops, ObjectNet, box decoding, template meshes),
+``refine`` (the joint refinement, unless turned off) and ``total``.
 """
 
 from __future__ import annotations
