@@ -60,11 +60,16 @@ class KeypointFit:
     def apply(self, points: Tensor, pelvis: Tensor) -> Tensor:
         """Points (P, N, 3) of the people moved by the fit about their pelvis
         (P, 3), camera frame."""
-        centred = points - pelvis[:, None]
-        return (
-            centred @ self.rotation.transpose(1, 2)
-            + (pelvis + self.translation)[:, None]
-        )
+        return turned_and_moved(points, pelvis, self.rotation, self.translation)
+
+
+def turned_and_moved(
+    points: Tensor, pelvis: Tensor, rotation: Tensor, translation: Tensor
+) -> Tensor:
+    """Points (P, N, 3) turned by ``rotation`` (P, 3, 3) about ``pelvis``
+    (P, 3) and moved by ``translation`` (P, 3)."""
+    centred = points - pelvis[:, None]
+    return centred @ rotation.transpose(1, 2) + (pelvis + translation)[:, None]
 
 
 def torso_targets(keypoints: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -114,8 +119,7 @@ def fit_to_keypoints(
     move = torch.zeros(len(chosen), 3, requires_grad=True)
 
     def energy() -> Tensor:
-        fit = KeypointFit(axis_angle_to_matrix(turn), move, fitted[chosen])
-        moved = fit.apply(points, pelvis)
+        moved = turned_and_moved(points, pelvis, axis_angle_to_matrix(turn), move)
         moved = torch.cat([moved[..., :2], moved[..., 2:].clamp_min(MIN_DEPTH)], -1)
         error = (project(moved, K) - targets).norm(dim=-1) / side[:, None]
         data = (weight * error.square()).sum(1) / weight.sum(1)
