@@ -8,21 +8,22 @@ from humanscene.cli import main
 
 def human_metrics(mpjpe: float) -> dict:
     return {"mpjpe": mpjpe, "v2v": mpjpe + 10, "pa_mpjpe": 60.0, "pa_v2v": 70.0,
-            "non_collision": 0.9, "contact": 0.7, "epochs_run": 3}  # fmt: skip
+            "non_collision": 0.9, "contact": 0.7, "contact_tolerant": 0.8,
+            "epochs_run": 3}  # fmt: skip
 
 
 def test_summary_pairs_seeds_and_says_what_the_discriminator_did():
     results = {
         "minutes": 5.0, "seeds": 3, "preset": "light", "overrides": [],
         "human": {
-            "without gan": [human_metrics(m) for m in (300.0, 310.0, 320.0)],
-            "with gan": [human_metrics(m) for m in (280.0, 291.0, 299.0)],
+            "baseline": [human_metrics(m) for m in (300.0, 310.0, 320.0)],
+            "+ gan": [human_metrics(m) for m in (280.0, 291.0, 299.0)],
         },
     }  # fmt: skip
     summary = summarize_ablation(results)
-    row = summary["human"]["without gan"]["mpjpe"]
+    row = summary["human"]["baseline"]["mpjpe"]
     assert row["mean"] == pytest.approx(310.0) and row["std"] == pytest.approx(10.0)
-    effect = summary["human_gan_effect"]["with gan vs without gan"]["mpjpe"]
+    effect = summary["human_effects"]["+ gan vs baseline"]["mpjpe"]
     assert effect["values"] == [-20.0, -19.0, -21.0]
     text = ablation_markdown(summary)
     assert "310.00 ± 10.00" in text
@@ -42,12 +43,15 @@ def test_ablate_command_trains_evaluates_and_resumes(
             "precision=32", "batch_size=3"]  # fmt: skip
     args = ["ablate", "--data", str(synth_root), "--out", str(tmp_path / "abl"),
             "--only", "human", "--seeds", str(seeds), "--budget", "0.01",
+            "--variants", "baseline,physics_gan",
             *(f"--set={s}" for s in tiny)]  # fmt: skip
     assert main(args) == 0
     first = json.loads((tmp_path / "abl" / "ablation.json").read_text())
-    assert set(first["human"]) == {"without gan", "with gan"}
-    assert len(first["human"]["with gan"]["mpjpe"]["values"]) == seeds
-    assert (tmp_path / f"abl/human/with_gan/seed_{seeds - 1}/humannet.pt").exists()
+    assert set(first["human"]) == {"baseline", "+ physics + gan"}
+    assert len(first["human"]["+ physics + gan"]["mpjpe"]["values"]) == seeds
+    assert (tmp_path / f"abl/human/physics_gan/seed_{seeds - 1}/humannet.pt").exists()
+    saved = json.loads((tmp_path / "abl/human/physics_gan/seed_0/config.json").read_text())
+    assert saved["lambda_penetration"] > 0 and saved["gan"]
     assert "Table 6" in capsys.readouterr().out
     assert main(args) == 0  # every run is done: read back, not trained again
     assert json.loads((tmp_path / "abl" / "ablation.json").read_text()) == first
@@ -59,3 +63,6 @@ def test_ablate_errors(tmp_path, capsys):
         main(["ablate", "--data", str(tmp_path / "none"), "--out", str(tmp_path)]) != 0
     )
     assert "no such dataset folder" in capsys.readouterr().err
+    args = ["ablate", "--data", str(tmp_path), "--out", str(tmp_path / "a")]
+    assert main([*args, "--variants", "baseline,physic"]) != 0
+    assert "--variants: unknown ['physic']" in capsys.readouterr().err

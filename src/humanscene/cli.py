@@ -364,7 +364,7 @@ def run_demo_command(args: argparse.Namespace) -> int:
 
 
 def run_ablate_command(args: argparse.Namespace) -> int:
-    """``humanscene ablate``: Tables 4 and 6 over seeds."""
+    """``humanscene ablate``: Tables 4 and 6, and the physical terms, over seeds."""
     from humanscene.ablate import run_ablation
     from humanscene.metrics.report import ablation_markdown
 
@@ -374,10 +374,12 @@ def run_ablate_command(args: argparse.Namespace) -> int:
             f"got {args.budget} and {args.seeds}"
         )
     modules = (args.only,) if args.only else ("object", "human")
+    variants = tuple(v for v in (args.variants or "").split(",") if v)
     summary = run_ablation(
         args.data, args.out, args.budget, args.seeds, args.preset, tuple(args.set),
         modules, progress=sys.stderr.isatty(),
         log=lambda text: print(text, file=sys.stderr),
+        epochs=args.epochs, variants=variants,
     )  # fmt: skip
     print(ablation_markdown(summary), end="")
     print(f"wrote {args.out}/ablation.json, ablation.md")
@@ -613,6 +615,14 @@ def build_parser() -> argparse.ArgumentParser:
     ablate.add_argument(
         "--budget", type=float, default=5.0, help="minutes of training per run"
     )
+    ablate.add_argument(
+        "--epochs", type=int, default=0,
+        help="train each run this many epochs instead, without a clock (equal epochs)",
+    )  # fmt: skip
+    ablate.add_argument(
+        "--variants", metavar="NAMES",
+        help="comma-separated run folders to train, e.g. baseline,physics (default: all)",
+    )  # fmt: skip
     ablate.add_argument("--seeds", type=int, default=3)
     ablate.add_argument("--preset", default="light", help="paper or light")
     ablate.add_argument("--only", choices=["object", "human"])

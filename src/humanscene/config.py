@@ -194,6 +194,12 @@ class ObjectTrainConfig(NetworkTrainConfig):
     """Weight of the centroid terms (distance bin + residual, 2D offset)."""
     residual_ratio: float = 10.0
     """Factor on the bin-residual terms (Total3D's cls_reg_ratio)."""
+    lambda_overlap: float = 0.0
+    """Weight of the predicted boxes' interpenetration (summed squared depth
+    of a frame's box pairs, m^2): an extension, 0 in the paper."""
+    lambda_floor: float = 0.0
+    """Weight of the predicted boxes' bottoms off the floor (mean squared, m^2):
+    an extension, 0 in the paper."""
     box_mask_share: float = 0.0
     """Share of training objects whose occlusion mask is their filled 2D box
     minus the person, as at inference when the detector gives boxes only
@@ -288,6 +294,13 @@ class HumanTrainConfig(NetworkTrainConfig):
     """Weight of the cross-entropy of the heading bins (``model.heading_bins``)."""
     lambda_contact: float = 1.0
     """Weight of the contact segments' cross-entropy (``model.contact_head``)."""
+    lambda_penetration: float = 0.0
+    """Weight of the predicted body's depth inside the frame's true furniture
+    and floor (mean squared over spread vertices, m^2): an extension, 0 in
+    the paper."""
+    lambda_touch: float = 0.0
+    """Weight of the gaps beyond 2 cm of the truly touching contact segments
+    to the true scene (mean squared, m^2): an extension, 0 in the paper."""
     train_only: str = ""
     """"contact": train the contact head alone, the rest of the network fixed
     (its batch norm and dropout in inference mode); "": the whole network."""

@@ -325,6 +325,22 @@ class SceneObject:
         if not isinstance(self.params, dict):
             raise SceneFormatError("params must be a JSON object")
 
+    def part_boxes(self) -> Box3D | None:
+        """(K,) float64 world boxes of its procedural parts
+        (``params["parts"]``, centres in the object's frame), or None
+        without parts."""
+        parts = (self.params or {}).get("parts")
+        if not parts:
+            return None
+        rotation = self.box.rotation.double()
+        centers = torch.tensor([p["center"] for p in parts], dtype=torch.float64)
+        sizes = torch.tensor([p["size"] for p in parts], dtype=torch.float64)
+        return Box3D(
+            centers @ rotation.T + self.box.center.double(),
+            sizes,
+            rotation.expand(len(parts), 3, 3),
+        )
+
     def to_dict(self) -> dict:
         out: dict[str, Any] = {
             "category": self.category,

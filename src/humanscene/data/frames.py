@@ -47,6 +47,7 @@ class ObjectBatch:
     gt: Box3D  # (K,)
     human: Box3D  # (B, 7)
     person_masks: Tensor  # (B, H, W) bool, the visible person; (B, 0, 0) unread
+    parts: Box3D | None = None  # (B, P) each frame's true furniture parts, padded
 
     def to(self, device) -> ObjectBatch:
         tensors = ("images", "boxes2d", "categories", "frames", "occlusion", "K")
@@ -56,6 +57,7 @@ class ObjectBatch:
             self.gt.to(device),
             self.human.to(device),
             self.person_masks.to(device),
+            None if self.parts is None else self.parts.to(device),
         )
 
 
@@ -143,6 +145,7 @@ class ObjectFrames(torch.utils.data.Dataset):
             "world_from_camera": scene.camera.world_from_camera,
             "gt": Box3D.stack([o.box for o in scene.objects]),
             "human": self.human[i],
+            "parts": scene_parts(scene.objects),
         }
 
 
@@ -207,6 +210,35 @@ def contact_targets(contact: dict[str, bool] | None) -> Tensor:
     )
 
 
+def scene_parts(objects) -> Box3D:
+    """(K,) float32 world boxes of the objects' parts (an object without
+    parts: its box)."""
+    parts = [o.part_boxes() for o in objects]
+    parts = [
+        o.box.to(torch.float64)[None] if p is None else p
+        for o, p in zip(objects, parts, strict=True)
+    ]
+    return Box3D.cat(parts).to(torch.float32)
+
+
+FAR = 1e4  # metres: where padding parts sit, beyond any body
+
+
+def padded_parts(parts: list[Box3D]) -> Box3D:
+    """(B, P) boxes of B frames' parts (K_b,), padded with tiny boxes ``FAR``
+    above the floor (they are never the nearest surface)."""
+    longest = max([len(p) for p in parts] + [1])
+    center = torch.zeros(len(parts), longest, 3)
+    center[..., 2] = FAR
+    size = torch.full((len(parts), longest, 3), 1e-3)
+    rotation = torch.eye(3).repeat(len(parts), longest, 1, 1)
+    for b, part in enumerate(parts):
+        k = len(part)
+        center[b, :k], size[b, :k] = part.center, part.size
+        rotation[b, :k] = part.rotation
+    return Box3D(center, size, rotation)
+
+
 def collate_objects(frames: list[dict]) -> ObjectBatch:
     """An :class:`ObjectBatch` of :class:`ObjectFrames` items."""
     counts = [len(f["boxes2d"]) for f in frames]
@@ -224,6 +256,7 @@ def collate_objects(frames: list[dict]) -> ObjectBatch:
         gt=Box3D.cat([f["gt"] for f in frames]),
         human=Box3D.stack([f["human"] for f in frames]),
         person_masks=torch.stack([f["person_mask"] for f in frames]),
+        parts=padded_parts([f["parts"] for f in frames]),
     )
 
 

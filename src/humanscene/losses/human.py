@@ -35,6 +35,9 @@ class HumanLossTerms:
     translation: Tensor
     heading: Tensor
     contact: Tensor
+    penetration: Tensor | None = None
+    """With the physical terms (``train.human``): :mod:`humanscene.losses.physical`."""
+    touch: Tensor | None = None
 
 
 def root_relative(points: Tensor, joints: Tensor) -> Tensor:
@@ -99,6 +102,8 @@ def human_loss_terms(
         translation=l1_loss(pred_root, gt_root),
         heading=heading,
         contact=contact_loss(contact_logits, gt_contact, pred_root),
+        penetration=pred_root.new_zeros(()),
+        touch=pred_root.new_zeros(()),
     )
 
 

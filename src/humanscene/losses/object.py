@@ -25,6 +25,9 @@ class ObjectLossTerms:
     distance_bin: Tensor
     distance_residual: Tensor
     offset: Tensor
+    overlap: Tensor | None = None
+    """With the physical terms (``train.object``): :mod:`humanscene.losses.physical`."""
+    floor: Tensor | None = None
 
 
 def object_loss_terms(pred: BoxParams, target: BoxParams) -> ObjectLossTerms:
@@ -43,4 +46,6 @@ def object_loss_terms(pred: BoxParams, target: BoxParams) -> ObjectLossTerms:
             target.distance_residual[rows, distance_bin],
         ),
         offset=smooth_l1_loss(pred.offset, target.offset),
+        overlap=pred.offset.new_zeros(()),
+        floor=pred.offset.new_zeros(()),
     )

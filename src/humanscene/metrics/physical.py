@@ -170,18 +170,9 @@ def objects_collision_scene(objects: Sequence, floor_z: float | None = 0.0):
     as their mesh when they have one, else their box."""
     boxes, meshes = [], []
     for obj in objects:
-        parts = (obj.params or {}).get("parts")
-        if parts:
-            rotation = obj.box.rotation.double()
-            centers = torch.tensor([p["center"] for p in parts], dtype=torch.float64)
-            sizes = torch.tensor([p["size"] for p in parts], dtype=torch.float64)
-            boxes.append(
-                Box3D(
-                    centers @ rotation.T + obj.box.center.double(),
-                    sizes,
-                    rotation.expand(len(parts), 3, 3),
-                )
-            )
+        parts = obj.part_boxes()
+        if parts is not None:
+            boxes.append(parts)
         elif obj.mesh_vertices is not None:
             meshes.append((obj.mesh_vertices, obj.mesh_faces))
         else:

@@ -183,10 +183,12 @@ def _verdict(stat: dict, key: str) -> str:
 
 def ablation_markdown(summary: dict) -> str:
     """Tables 4 and 6 of an ablation (``humanscene.ablate.summarize_ablation``)
-    with mean ± standard deviation over seeds, and the discriminator's paired
+    with mean ± standard deviation over seeds, and each addition's paired
     effect."""
+    epochs = summary.get("epochs", 0)
+    budget = f"{epochs} epochs" if epochs else f"{summary['minutes']} min"
     parts = [
-        f"# Ablation: {summary['seeds']} seeds, {summary['minutes']} min per run, "
+        f"# Ablation: {summary['seeds']} seeds, {budget} per run, "
         f"preset {summary['preset']}\n",
         "Mean ± standard deviation over seeds; test rooms, true 2D boxes and masks.\n",
     ]
@@ -200,14 +202,14 @@ def ablation_markdown(summary: dict) -> str:
               _mean_spread(row["epochs"], "epochs_run")]
              for name, row in summary[module].items()],
         ))  # fmt: skip
-        for pair, effect in summary[f"{module}_gan_effect"].items():
+        for pair, effect in summary[f"{module}_effects"].items():
             digits = {k: COLUMNS[k].digits for k in keys}
             said = ", ".join(
                 f"{k} {effect[k]['mean']:+.{digits[k]}f} ± "
                 f"{effect[k]['std']:.{digits[k]}f} ({_verdict(effect[k], k)})"
                 for k in keys
             )
-            parts.append(f"Graph discriminator, {pair} (paired by seed): {said}.\n")
+            parts.append(f"{pair} (paired by seed): {said}.\n")
     return "\n".join(parts)
 
 

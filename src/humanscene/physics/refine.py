@@ -26,7 +26,6 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.rotations import rotation_z
 from humanscene.geometry.sdf import box_signed_distance
@@ -39,9 +38,9 @@ from humanscene.physics.terms import (
     other_objects,
     penetration,
     robust_gap,
+    sample_vertices,
+    segment_rows,
 )
-
-SEGMENT_SAMPLES = 60  # vertices per contact segment in the contact term
 
 
 @dataclass
@@ -100,29 +99,6 @@ class Refined:
     energy: dict[str, tuple[float, float]]
 
 
-def _sampled(count: int, vertices: int, segments: dict[str, Tensor] | None) -> Tensor:
-    """Indices of about ``count`` spread vertices and up to ``SEGMENT_SAMPLES``
-    of each contact segment's."""
-    spread = torch.arange(0, vertices, max(1, vertices // count))
-    segments = segments or {}
-    parts = [v[:: max(1, len(v) // SEGMENT_SAMPLES)] for v in segments.values()]
-    return torch.unique(torch.cat([spread, *parts]))
-
-
-def _segment_rows(sampled: Tensor, segments: dict[str, Tensor]) -> Tensor:
-    """(7, S): per segment, rows of ``sampled`` that hold its vertices
-    (repeated to one length)."""
-    position = torch.full((int(sampled.max()) + 1,), -1, dtype=torch.long)
-    position[sampled] = torch.arange(len(sampled))
-    rows = []
-    for name in CONTACT_SEGMENTS:
-        index = segments[name]
-        index = position[index[index < len(position)]]
-        rows.append(index[index >= 0])
-    longest = max(len(r) for r in rows)
-    return torch.stack([r[torch.arange(longest) % len(r)] for r in rows])
-
-
 def _parts_near(parts: Box3D, body: Tensor, reach: float = 0.5) -> Tensor:
     """(K,) bool: the parts within ``reach`` of the bodies' bounding box (the
     only ones a body can touch within the refinement's moves)."""
@@ -175,9 +151,9 @@ def refine_scene(
     config = config or RefineConfig()
     width, height = size
     count, objects_count = len(vertices), len(objects)
-    sampled = _sampled(config.body_vertices, vertices.shape[1], segments)
+    sampled = sample_vertices(config.body_vertices, vertices.shape[1], segments)
     body = vertices[:, sampled].float().detach()
-    rows = _segment_rows(sampled, segments) if segments else None
+    rows = segment_rows(sampled, segments) if segments else None
     touch = None if touching is None or rows is None else touching.bool()
     joints = joints.float().detach()
     K, pose = K.float(), world_from_camera.float()

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.geometry.boxes import CORNER_SIGNS, Box3D
 from humanscene.geometry.sdf import box_signed_distance
 
@@ -83,6 +84,32 @@ def robust_gap(distance: Tensor, sigma: float) -> Tensor:
     return squared / (squared + sigma**2)
 
 
+SEGMENT_SAMPLES = 60  # vertices per contact segment in the contact terms
+
+
+def sample_vertices(count: int, vertices: int, segments: dict[str, Tensor] | None) -> Tensor:
+    """Indices of about ``count`` spread vertices and up to ``SEGMENT_SAMPLES``
+    of each contact segment's."""
+    spread = torch.arange(0, vertices, max(1, vertices // count))
+    segments = segments or {}
+    parts = [v[:: max(1, len(v) // SEGMENT_SAMPLES)] for v in segments.values()]
+    return torch.unique(torch.cat([spread, *parts]))
+
+
+def segment_rows(sampled: Tensor, segments: dict[str, Tensor]) -> Tensor:
+    """(7, S): per segment, rows of ``sampled`` that hold its vertices
+    (repeated to one length)."""
+    position = torch.full((int(sampled.max()) + 1,), -1, dtype=torch.long)
+    position[sampled] = torch.arange(len(sampled))
+    rows = []
+    for name in CONTACT_SEGMENTS:
+        index = segments[name]
+        index = position[index[index < len(position)]]
+        rows.append(index[index >= 0])
+    longest = max(len(r) for r in rows)
+    return torch.stack([r[torch.arange(longest) % len(r)] for r in rows])
+
+
 SAMPLE_SIGNS = torch.cat([torch.zeros(1, 3), CORNER_SIGNS.float()])  # centre, corners
 
 
@@ -110,16 +137,22 @@ def objects_overlap(parts: Box3D, other: Tensor) -> Tensor:
     return depth.amax(dim=-1).sum()
 
 
-def boxes_overlap(boxes: Box3D, margin: float = 0.0) -> Tensor:
+def boxes_overlap(
+    boxes: Box3D, margin: float = 0.0, frames: Tensor | None = None
+) -> Tensor:
     """Sum over pairs of gravity-aligned boxes of the squared depth by which
     they interpenetrate (0 for boxes apart): the separating-axis depth, the
     least overlap of their extents along the four edge directions of the two
     footprints and the vertical, plus ``margin``. What the overlapping-pairs
-    metric counts (docs/spec.md §13)."""
+    metric counts (docs/spec.md §13). With ``frames`` (one per box), only
+    pairs of one frame count."""
     count = len(boxes)
     if count < 2:
         return boxes.size.new_zeros(())
     a, b = torch.triu_indices(count, count, offset=1, device=boxes.size.device)
+    if frames is not None:
+        same = frames[a] == frames[b]
+        a, b = a[same], b[same]
     axes_xy = boxes.rotation[..., :2, :2]  # (M, 2, 2): columns, the footprint's edges
     half = boxes.size[:, :2] / 2
     normals = torch.cat([axes_xy[a], axes_xy[b]], dim=-1).transpose(-1, -2)  # (P, 4, 2)

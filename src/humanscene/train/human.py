@@ -11,11 +11,15 @@ bins, the root built from the true bin. With ``gan``, the predicted body's 7
 contact-segment boxes (world frame, differentiable through the body model and
 ``segment_box``) join the true objects in a fake graph against the real one
 (true body), both in one batch through the discriminator, which is then
-updated on detached fakes. The run itself is the shared recipe
+updated on detached fakes. With ``lambda_penetration`` or ``lambda_touch``,
+the predicted body (world frame) is scored against the frame's true
+furniture and floor (:mod:`humanscene.losses.physical`). The run itself is the shared recipe
 (:mod:`humanscene.train.recipe`).
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import torch
 from torch import Tensor
@@ -29,6 +33,7 @@ from humanscene.evaluate import add_person_batch, evaluate_human_net, true_param
 from humanscene.geometry.boxes2d import box_centre, box_size
 from humanscene.geometry.transforms import camera_to_world, project
 from humanscene.losses.human import HumanLossTerms, body_frame, human_loss_terms
+from humanscene.losses.physical import BodySamples, body_scene_terms
 from humanscene.metrics.report import human_metrics_markdown
 from humanscene.models.human_net import (
     CAMERA_FROM_BODY,
@@ -75,6 +80,8 @@ class HumanModule(AdversarialModule):
             raise InputError(
                 f"train_only must be '' or 'contact'; got {config.train_only!r}"
             )
+        self.physical = config.lambda_penetration > 0 or config.lambda_touch > 0
+        self.samples = None  # the body vertices the physical terms read
         if config.train_only == "contact":
             if self.net.contact is None:
                 raise InputError("train_only=contact needs model.contact_head=true")
@@ -123,6 +130,8 @@ class HumanModule(AdversarialModule):
             + c.lambda_translation * terms.translation
             + c.lambda_heading * terms.heading
             + c.lambda_contact * terms.contact
+            + c.lambda_penetration * terms.penetration
+            + c.lambda_touch * terms.touch
         )
 
     def kept(self, count: int, dropout: float) -> Tensor:
@@ -211,6 +220,14 @@ class HumanModule(AdversarialModule):
             pred.contact_logits,
             batch.contact,
         )
+        if self.physical:
+            if self.samples is None:
+                self.samples = BodySamples(self.body.segments, vertices.shape[1])
+            world = camera_to_world(vertices, batch.world_from_camera)
+            physical = body_scene_terms(
+                world, batch.objects.parts, batch.contact, self.samples
+            )
+            terms = replace(terms, **vars(physical))
         return self.weighted_loss(terms), vertices, terms
 
     def adversarial_graphs(self, vertices_cam: Tensor, batch: HumanBatch):

@@ -6,7 +6,9 @@ Total3D terms as the paper does. With ``gan`` it then also builds, per frame,
 a real graph (true objects + true human) and a fake one (predicted objects +
 true human), puts both in one batch through the discriminator (BatchNorm must
 see them together), adds the weighted non-saturating generator term, and
-updates the discriminator on real vs detached fakes. The run itself is the
+updates the discriminator on real vs detached fakes. With ``lambda_overlap``
+or ``lambda_floor``, the decoded world boxes are kept apart and on the floor
+(:mod:`humanscene.losses.physical`). The run itself is the
 shared recipe (:mod:`humanscene.train.recipe`).
 """
 
@@ -24,6 +26,7 @@ from humanscene.data.crops import box_occlusion
 from humanscene.data.frames import ObjectBatch, ObjectFrames
 from humanscene.evaluate import add_object_batch, evaluate_object_net
 from humanscene.losses.object import ObjectLossTerms, object_loss_terms
+from humanscene.losses.physical import box_scene_terms
 from humanscene.metrics.report import object_metrics_markdown
 from humanscene.models.object_boxes import decode_boxes, encode_boxes
 from humanscene.models.object_net import build_object_net, object_net_inputs
@@ -65,6 +68,8 @@ class ObjectModule(AdversarialModule):
             + c.lambda_ori * (terms.yaw_bin + ratio * terms.yaw_residual)
             + c.lambda_centroid
             * (terms.distance_bin + ratio * terms.distance_residual + terms.offset)
+            + c.lambda_overlap * terms.overlap
+            + c.lambda_floor * terms.floor
         )
 
     def object_loss(self, batch: ObjectBatch, boxes2d: Tensor, occlusion=None):
@@ -83,6 +88,11 @@ class ObjectModule(AdversarialModule):
             batch.gt, boxes2d, batch.categories, batch.K, batch.world_from_camera
         )
         terms = object_loss_terms(pred, target)
+        if self.config.lambda_overlap > 0 or self.config.lambda_floor > 0:
+            boxes = decode_boxes(
+                pred, boxes2d, batch.categories, batch.K, batch.world_from_camera
+            )
+            terms = replace(terms, **vars(box_scene_terms(boxes, batch.frames)))
         return self.weighted_loss(terms), pred, terms
 
     def adversarial_graphs(self, pred, batch: ObjectBatch, boxes2d: Tensor):
