@@ -50,7 +50,9 @@ def test_ablate_command_trains_evaluates_and_resumes(
     assert set(first["human"]) == {"baseline", "+ physics + gan"}
     assert len(first["human"]["+ physics + gan"]["mpjpe"]["values"]) == seeds
     assert (tmp_path / f"abl/human/physics_gan/seed_{seeds - 1}/humannet.pt").exists()
-    saved = json.loads((tmp_path / "abl/human/physics_gan/seed_0/config.json").read_text())
+    saved = json.loads(
+        (tmp_path / "abl/human/physics_gan/seed_0/config.json").read_text()
+    )
     assert saved["lambda_penetration"] > 0 and saved["gan"]
     assert "Table 6" in capsys.readouterr().out
     assert main(args) == 0  # every run is done: read back, not trained again

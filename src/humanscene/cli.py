@@ -621,7 +621,8 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     ablate.add_argument(
         "--variants", metavar="NAMES",
-        help="comma-separated run folders to train, e.g. baseline,physics (default: all)",
+        help="comma-separated run folders to train (default: all), e.g. "
+        "baseline,physics",
     )  # fmt: skip
     ablate.add_argument("--seeds", type=int, default=3)
     ablate.add_argument("--preset", default="light", help="paper or light")

@@ -71,3 +71,46 @@ def test_segments_predicted_touching_are_pulled_down_from_afar():
         assert ("touch" in result.energy) == (touching is not None)
     assert lowest["robust"] > 0.05  # too far for the robust term
     assert abs(lowest["predicted"]) < 0.02
+
+
+def test_the_last_snap_rests_predicted_soles_just_inside_the_surface():
+    """After the steps, a body whose soles are predicted touching moves
+    straight down (or up) until its lowest sole is ``snap_depth`` deep; far
+    off (beyond ``snap_reach``) or not touching, it stays where the steps
+    left it."""
+    from humanscene.physics.refine import RefineConfig
+
+    body, segments = standing_body(sunk=-0.03)
+    legs = torch.tensor([["Leg" in name for name in CONTACT_SEGMENTS]])
+    args = (body, body[:, ::20], torch.tensor([[200.0, 100, 300, 460]]), segments,
+            Box3D.stack([]), PartLayout.from_objects([]), torch.zeros(0, 4), K,
+            POSE, (640, 480))  # fmt: skip
+    lowest = {}
+    for name, config, touching in (
+        ("snapped", RefineConfig(steps=1, lift=False), legs),
+        ("plain", RefineConfig(steps=1, lift=False, snap=False), legs),
+        ("far", RefineConfig(steps=1, lift=False, snap_reach=0.001), legs),
+        ("untouched", RefineConfig(steps=1, lift=False), legs & False),
+    ):
+        result = refine_scene(*args, config=config, touching=touching)
+        lowest[name] = float((body + result.translation[:, None])[..., 2].min())
+        assert result.translation[0, :2].abs().max() < 0.03  # barely sideways
+    assert abs(lowest["snapped"] + 0.002) < 1e-5
+    for name in ("plain", "far", "untouched"):
+        assert lowest[name] > 0.005, name
+
+
+def test_the_first_lift_raises_a_deeply_sunk_body_beyond_the_steps_reach():
+    from humanscene.physics.refine import RefineConfig
+
+    body, segments = standing_body(sunk=0.25)
+    args = (body, body[:, ::20], torch.tensor([[200.0, 100, 300, 460]]), segments,
+            Box3D.stack([]), PartLayout.from_objects([]), torch.zeros(0, 4), K,
+            POSE, (640, 480))  # fmt: skip
+    lowest = {}
+    for lift in (True, False):
+        config = RefineConfig(steps=1, snap=False, lift=lift)
+        result = refine_scene(*args, config=config)
+        lowest[lift] = float((body + result.translation[:, None])[..., 2].min())
+    assert lowest[False] < -0.2  # one step moves 2 cm
+    assert lowest[True] > lowest[False] + 0.1

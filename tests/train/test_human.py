@@ -52,6 +52,24 @@ def test_a_few_steps_on_one_batch_lower_the_loss(frames, anny_body, extra):
     assert losses[-1] < 0.8 * losses[0], losses
 
 
+def test_the_physical_terms_join_the_loss_only_when_weighted(frames, anny_body):
+    """The untrained body sits anywhere in the room: with the physical
+    weights its penetration or gaps enter the loss; without, they are zero."""
+    batch = collate_people([frames[i] for i in range(3)])
+    torch.manual_seed(0)
+    plain = HumanModule(tiny("model.dropout=0"), anny_body).eval()
+    physical = HumanModule(
+        tiny("model.dropout=0", "lambda_penetration=100", "lambda_touch=10"), anny_body
+    ).eval()
+    physical.net.load_state_dict(plain.net.state_dict())
+    loss, _, terms = plain.human_loss(batch, batch.person_boxes)
+    more, _, found = physical.human_loss(batch, batch.person_boxes)
+    assert terms.penetration == 0 and terms.touch == 0
+    assert found.penetration + found.touch > 0
+    extra = 60 * (100 * found.penetration + 10 * found.touch)
+    assert more.item() == pytest.approx((loss + extra).item(), rel=1e-4)
+
+
 def test_body_frame_terms_ignore_the_root_rotation(anny_body, rng):
     """The same body under two root rotations: camera-frame root-relative points
     differ, body-frame ones do not."""

@@ -97,6 +97,19 @@ def test_evaluation_with_box_masks_gives_the_network_boxes_minus_the_person(fram
         evaluate_object_net(plain, frames, masks="amodal")
 
 
+def test_the_box_terms_join_the_loss_only_when_weighted(frames):
+    batch = collate_objects([frames[i] for i in range(3)])
+    torch.manual_seed(0)
+    plain = ObjectModule(tiny()).eval()
+    physical = ObjectModule(tiny("lambda_overlap=10", "lambda_floor=10")).eval()
+    physical.net.load_state_dict(plain.net.state_dict())
+    loss, _, terms = plain.object_loss(batch, batch.boxes2d)
+    more, _, found = physical.object_loss(batch, batch.boxes2d)
+    assert terms.overlap == 0 and terms.floor == 0 and found.floor > 0
+    extra = 100 * (10 * found.overlap + 10 * found.floor)
+    assert more.item() == pytest.approx((loss + extra).item(), rel=1e-4)
+
+
 def test_gan_switch_adds_a_generator_gradient(frames):
     batch = collate_objects([frames[i] for i in range(3)])
     graphs = frame_graphs(batch.gt, batch.frames, batch.categories, batch.human)

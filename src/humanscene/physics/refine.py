@@ -15,8 +15,12 @@ root position and each object's centre, yaw and size (log scale), minimising
   the network put them, each object's projected box against its 2D box,
 - the distance from the networks' output.
 
-The bodies move rigidly (their pose and shape are kept), so no body-model
-call is needed per step.
+Before the steps, each person rises to the height of least cost among a few
+candidates (the lift: a body sunk deep into a bed comes out of it); after
+them, a person whose soles are predicted touching moves straight down or up
+until its lowest sole is just inside the surface (the snap: strict contact
+with few vertices in). The bodies move rigidly (their pose and shape are
+kept), so no body-model call is needed per step.
 """
 
 from __future__ import annotations
@@ -55,11 +59,21 @@ class RefineConfig:
     lr: float = 0.02
     """Adam step size (metres, radians and log-size units alike), falling
     linearly to a tenth over the steps."""
+    lift: bool = True
+    """First move each person straight up or down to the height of least
+    cost among ``LIFTS`` (a body sunk deep into a bed rises out of it)."""
+    snap: bool = True
+    """Last move each person whose soles the contact head predicts touching
+    straight up or down until its lowest sole vertex is ``snap_depth`` into
+    the nearest surface."""
+    snap_depth: float = 0.002
+    snap_reach: float = 0.1
+    """... where that is at most this far, metres."""
     body_vertices: int = 500
     """Spread body vertices in the penetration term (plus contact vertices)."""
     contact_sigma: float = 0.05
     """Reach of the robust contact term, metres."""
-    contact_depth: float = 0.01
+    contact_depth: float = 0.003
     """How far into a surface contact goes, free of the penetration term."""
     penetration: float = 100.0
     contact: float = 3.0
@@ -108,6 +122,69 @@ def _parts_near(parts: Box3D, body: Tensor, reach: float = 0.5) -> Tensor:
     high = body.reshape(-1, 3).amax(0) + reach
     corners = parts.corners()  # (K, 8, 3)
     return ((corners.amax(1) >= low) & (corners.amin(1) <= high)).all(-1)
+
+
+LIFTS = torch.linspace(0.0, 0.4, 21)  # metres: the lift's candidate rises
+
+
+def _lifted(
+    body: Tensor,
+    joints: Tensor,
+    rows: Tensor | None,
+    touch: Tensor | None,
+    parts: Box3D | None,
+    view: Tensor,
+    K: Tensor,
+    scale: Tensor,
+    config: RefineConfig,
+) -> Tensor:
+    """(P, 3): each person's vertical move, among ``LIFTS``, of least
+    penetration, contact and image cost (the steps' person terms, objects
+    where they are): a body sunk deep into a bed rises out of it before the
+    steps, which move a few centimetres each."""
+    lifts = LIFTS.to(body)
+    points = body[None] + lifts[:, None, None, None] * torch.tensor([0.0, 0, 1])
+    distance = points[..., 2]  # (G, P, N)
+    if parts is not None and len(parts):
+        to_parts = box_signed_distance(points.reshape(-1, 3), parts).amin(-1)
+        distance = torch.minimum(distance, to_parts.view(distance.shape))
+    cost = config.penetration * penetration(distance, config.contact_depth)  # (G, P)
+    if rows is not None:
+        gap = distance[:, :, rows].amin(-1) + config.contact_depth  # (G, P, 7)
+        robust = robust_gap(gap, config.contact_sigma)
+        if touch is not None:
+            robust = robust * ~touch
+            cost = cost + config.touch * (gap.abs() * touch).sum(-1)
+        cost = cost + config.contact * robust.sum(-1)
+    up = lifts[:, None, None, None] * torch.tensor([0.0, 0, 1])
+    uv = project(transform_points(view, joints[None] + up), K)  # (G, P, J, 2)
+    drift = (uv - uv[lifts.abs().argmin()]) / scale[None, :, None, None]
+    cost = cost + config.person_image * drift.square().mean((-1, -2))
+    cost = cost + (lifts[:, None] / config.person_move).square()
+    best = lifts[cost.argmin(0)]
+    return torch.stack([torch.zeros_like(best), torch.zeros_like(best), best], -1)
+
+
+def _snapped(
+    body: Tensor,
+    rows: Tensor,
+    touch: Tensor,
+    parts: Box3D | None,
+    config: RefineConfig,
+) -> Tensor:
+    """(P, 3) vertical moves that put each person's lowest sole vertex
+    ``snap_depth`` into the nearest surface, for the people whose soles
+    (``L_Leg``, ``R_Leg``) are predicted touching and who are within
+    ``snap_reach`` of it; 0 for the others."""
+    soles = body[:, rows[:2].reshape(-1)]  # (P, S, 3)
+    distance = soles[..., 2]
+    if parts is not None and len(parts):
+        to_parts = box_signed_distance(soles.reshape(-1, 3), parts).amin(-1)
+        distance = torch.minimum(distance, to_parts.view(distance.shape))
+    gap = distance.amin(-1) + config.snap_depth  # (P,)
+    keep = touch[:, :2].any(-1) & (gap.abs() <= config.snap_reach)
+    down = torch.where(keep, -gap, torch.zeros_like(gap))
+    return torch.stack([torch.zeros_like(down), torch.zeros_like(down), down], -1)
 
 
 def _image_box(corners_cam: Tensor, K: Tensor, width: int, height: int) -> Tensor:
@@ -173,7 +250,13 @@ def refine_scene(
     other = other_objects(layout.owner).float()
     near = _parts_near(layout.boxes(objects.to(torch.float32)), body)
     near_count = int(near.sum())
-    move = torch.zeros(count, 3, requires_grad=True)
+    move = torch.zeros(count, 3)
+    if config.lift and count:
+        move = _lifted(
+            body, joints, rows, touch, layout.boxes(objects.to(torch.float32))[near]
+            if near_count else None, view, K, person_scale, config,
+        )  # fmt: skip
+    move.requires_grad_(True)
     shift = torch.zeros(objects_count, 3, requires_grad=True)
     turn = torch.zeros(objects_count, requires_grad=True)
     grow = torch.zeros(objects_count, 3, requires_grad=True)
@@ -244,10 +327,15 @@ def refine_scene(
             total.backward()
             optimiser.step()
             schedule.step()
-        after = {k: float(v.detach()) for k, v in terms().items()}
     refined = Box3D(
         center0 + shift.detach(), size0 * grow.detach().exp(),
         rotation_z(yaw0 + turn.detach()),
     )  # fmt: skip
+    if config.snap and touch is not None and count:
+        parts = layout.boxes(refined) if objects_count else None
+        with torch.no_grad():
+            move += _snapped(body + move[:, None, :], rows, touch, parts, config)
+    with torch.enable_grad():
+        after = {k: float(v.detach()) for k, v in terms().items()}
     energy = {k: (round(before[k], 5), round(after[k], 5)) for k in before}
     return Refined(move.detach(), refined, energy)

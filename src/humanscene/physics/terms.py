@@ -87,7 +87,9 @@ def robust_gap(distance: Tensor, sigma: float) -> Tensor:
 SEGMENT_SAMPLES = 60  # vertices per contact segment in the contact terms
 
 
-def sample_vertices(count: int, vertices: int, segments: dict[str, Tensor] | None) -> Tensor:
+def sample_vertices(
+    count: int, vertices: int, segments: dict[str, Tensor] | None
+) -> Tensor:
     """Indices of about ``count`` spread vertices and up to ``SEGMENT_SAMPLES``
     of each contact segment's."""
     spread = torch.arange(0, vertices, max(1, vertices // count))

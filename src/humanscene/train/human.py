@@ -13,8 +13,8 @@ contact-segment boxes (world frame, differentiable through the body model and
 (true body), both in one batch through the discriminator, which is then
 updated on detached fakes. With ``lambda_penetration`` or ``lambda_touch``,
 the predicted body (world frame) is scored against the frame's true
-furniture and floor (:mod:`humanscene.losses.physical`). The run itself is the shared recipe
-(:mod:`humanscene.train.recipe`).
+furniture and floor (:mod:`humanscene.losses.physical`). The run itself is
+the shared recipe (:mod:`humanscene.train.recipe`).
 """
 
 from __future__ import annotations
