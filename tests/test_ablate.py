@@ -53,11 +53,25 @@ def test_ablate_command_trains_evaluates_and_resumes(
     saved = json.loads(
         (tmp_path / "abl/human/physics_gan/seed_0/config.json").read_text()
     )
-    assert saved["lambda_penetration"] > 0 and saved["gan"]
+    assert saved["lambda_penetration"] == 100 and saved["gan"]
     assert "Table 6" in capsys.readouterr().out
     assert main(args) == 0  # every run is done: read back, not trained again
     assert json.loads((tmp_path / "abl" / "ablation.json").read_text()) == first
     assert "training" not in capsys.readouterr().err
+
+
+def test_set_gives_the_physics_variants_their_weights():
+    from humanscene.ablate import variant_settings
+    from humanscene.config import HumanTrainConfig, apply_overrides
+
+    def config(name: str):
+        settings = variant_settings("human", name, ("lambda_touch=1", "epochs=2"))
+        return apply_overrides(HumanTrainConfig(), settings)
+
+    physics, baseline = config("+ physics"), config("baseline")
+    assert (physics.lambda_touch, physics.lambda_penetration) == (1, 100)
+    assert (baseline.lambda_touch, baseline.lambda_penetration) == (0, 0)
+    assert physics.epochs == baseline.epochs == 2 and not physics.gan
 
 
 def test_ablate_errors(tmp_path, capsys):

@@ -3,7 +3,8 @@ and the physical terms' (an extension).
 
 Object variants: baseline, + gan, + mask, + gan + mask, + physics, + physics
 + gan; human variants: baseline, + gan, + physics, + physics + gan
-(``PHYSICS``: the weights of :mod:`humanscene.losses.physical`'s terms).
+(``PHYSICS``: the weights of :mod:`humanscene.losses.physical`'s terms,
+which ``--set`` may change for the physics variants alone).
 Each variant is trained once per seed under the same wall-clock budget
 (``minutes``; the epoch count is a ceiling, the clock stops first) or, with
 ``epochs``, for the same number of epochs without a clock, with the same
@@ -70,6 +71,18 @@ EFFECTS = {  # (without, with): the addition's paired effect
 }  # fmt: skip
 
 
+def variant_settings(module: str, name: str, overrides=()) -> list[str]:
+    """A variant's settings, after ``overrides`` (``--set``): a physics
+    weight named there replaces the physics variants' own."""
+    variants = {"object": OBJECT_VARIANTS, "human": HUMAN_VARIANTS}[module]
+    named = {item.partition("=")[0] for item in overrides}
+    kept = [
+        item for item in variants[name]
+        if item not in PHYSICS[module] or item.partition("=")[0] not in named
+    ]  # fmt: skip
+    return [*overrides, *kept]
+
+
 def _folder(name: str) -> str:
     return name.replace("+ ", "").replace(" ", "_") or "baseline"
 
@@ -120,16 +133,15 @@ def run_ablation(
         if variants:
             chosen = {n: s for n, s in chosen.items() if _folder(n) in variants}
         table = results.setdefault(module, {})
-        for name, settings in chosen.items():
+        for name in chosen:
+            settings = variant_settings(module, name, overrides)
             for seed in range(seeds):
                 folder = out / module / _folder(name) / f"seed_{seed}"
                 done = folder / "metrics.json"
                 if done.exists():
                     metrics = json.loads(done.read_text())
                 else:
-                    config = apply_overrides(
-                        base, [*overrides, *settings, *budget, f"seed={seed}"]
-                    )
+                    config = apply_overrides(base, [*settings, *budget, f"seed={seed}"])
                     start = time.perf_counter()
                     log(f"{module} {name!r} seed {seed}: training {told}")
                     metrics = train(
