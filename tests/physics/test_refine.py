@@ -31,16 +31,17 @@ def test_a_sunk_body_and_a_floating_chair_come_to_the_floor(chair):
     grounded = world_to_camera(chair(1.5).box.corners(), POSE)
     box2d = torch.cat([project(grounded, K).amin(0), project(grounded, K).amax(0)])
     joints = body[:, ::20]
+    legs = torch.tensor([["Leg" in name for name in CONTACT_SEGMENTS]])
     result = refine_scene(
         body, joints, torch.tensor([[200.0, 100, 300, 460]]), segments, boxes,
         PartLayout.from_objects(objects), box2d[None],
-        K, POSE, (640, 480),
+        K, POSE, (640, 480), touching=legs,
     )  # fmt: skip
     lowest = float((body + result.translation[:, None])[..., 2].min())
-    assert -0.02 < lowest < 0.02  # on the floor, within the 2 cm contact tolerance
+    assert -0.005 < lowest < 0  # the soles just inside the floor (strict contact)
     bottom = float(result.objects.center[0, 2] - result.objects.size[0, 2] / 2)
     assert abs(bottom) < 0.02
-    assert result.energy["penetration"][1] < 0.1 * result.energy["penetration"][0]
+    assert result.energy["penetration"][1] < 0.01  # nothing deeper than 3 mm (x 3000)
     assert result.energy["floor"][1] < 0.1 * result.energy["floor"][0]
     moved = body + result.translation[:, None]
     parts = PartLayout.from_objects(objects).boxes(result.objects)
@@ -101,16 +102,30 @@ def test_the_last_snap_rests_predicted_soles_just_inside_the_surface():
 
 
 def test_the_first_lift_raises_a_deeply_sunk_body_beyond_the_steps_reach():
+    """A body sunk 25 cm into a platform (a bed without parts) comes out; a
+    body sunk into the floor is left to the steps (the floor's height may be
+    the camera's estimate)."""
     from humanscene.physics.refine import RefineConfig
+    from humanscene.scene import SceneObject
 
-    body, segments = standing_body(sunk=0.25)
-    args = (body, body[:, ::20], torch.tensor([[200.0, 100, 300, 460]]), segments,
-            Box3D.stack([]), PartLayout.from_objects([]), torch.zeros(0, 4), K,
-            POSE, (640, 480))  # fmt: skip
+    platform = Box3D.from_yaw(
+        torch.tensor([0.0, 3.0, 0.25]), torch.tensor([1.0, 1, 0.5]), torch.tensor(0.0)
+    )
+    bed = SceneObject("bed", platform, torch.tensor([0.0, 0, 10, 10]))
+    corners = project(world_to_camera(platform.corners(), POSE), K)
+    box2d = torch.cat([corners.amin(0), corners.amax(0)])[None]
     lowest = {}
-    for lift in (True, False):
-        config = RefineConfig(steps=1, snap=False, lift=lift)
-        result = refine_scene(*args, config=config)
-        lowest[lift] = float((body + result.translation[:, None])[..., 2].min())
-    assert lowest[False] < -0.2  # one step moves 2 cm
-    assert lowest[True] > lowest[False] + 0.1
+    for sunk, where in ((-0.25, "bed"), (0.25, "floor")):
+        body, segments = standing_body(sunk=sunk)
+        objects = [bed] if where == "bed" else []
+        args = (body, body[:, ::20], torch.tensor([[200.0, 100, 300, 460]]), segments,
+                Box3D.stack([o.box for o in objects]), PartLayout.from_objects(objects),
+                box2d[: len(objects)], K, POSE, (640, 480))  # fmt: skip
+        for lift in (True, False):
+            config = RefineConfig(steps=1, snap=False, lift=lift)
+            result = refine_scene(*args, config=config)
+            moved = (body + result.translation[:, None])[..., 2].min()
+            lowest[where, lift] = float(moved) - (0.5 if where == "bed" else 0)
+    assert lowest["bed", False] < -0.2  # one step moves 2 cm
+    assert lowest["bed", True] > lowest["bed", False] + 0.1
+    assert lowest["floor", True] == lowest["floor", False] < -0.2

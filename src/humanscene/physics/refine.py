@@ -62,6 +62,10 @@ class RefineConfig:
     lift: bool = True
     """First move each person straight up or down to the height of least
     cost among ``LIFTS`` (a body sunk deep into a bed rises out of it)."""
+    lift_floor: bool = False
+    """Whether the lift weighs the floor's penetration too (else the
+    furniture's alone: a body whose feet sink into a floor the camera's
+    estimate put too high stays where the image has it)."""
     snap: bool = True
     """Last move each person whose soles the contact head predicts touching
     straight up or down until its lowest sole vertex is ``snap_depth`` into
@@ -75,7 +79,7 @@ class RefineConfig:
     """Reach of the robust contact term, metres."""
     contact_depth: float = 0.003
     """How far into a surface contact goes, free of the penetration term."""
-    penetration: float = 100.0
+    penetration: float = 3000.0
     contact: float = 3.0
     """Weight of the robust contact term (segments not predicted touching)."""
     touch: float = 100.0
@@ -145,10 +149,16 @@ def _lifted(
     lifts = LIFTS.to(body)
     points = body[None] + lifts[:, None, None, None] * torch.tensor([0.0, 0, 1])
     distance = points[..., 2]  # (G, P, N)
+    cost = torch.zeros(distance.shape[:2])  # (G, P)
     if parts is not None and len(parts):
         to_parts = box_signed_distance(points.reshape(-1, 3), parts).amin(-1)
-        distance = torch.minimum(distance, to_parts.view(distance.shape))
-    cost = config.penetration * penetration(distance, config.contact_depth)  # (G, P)
+        to_parts = to_parts.view(distance.shape)
+        if config.lift_floor:
+            to_parts = torch.minimum(distance, to_parts)
+        cost = config.penetration * penetration(to_parts, config.contact_depth)
+        distance = torch.minimum(distance, to_parts)
+    elif config.lift_floor:
+        cost = config.penetration * penetration(distance, config.contact_depth)
     if rows is not None:
         gap = distance[:, :, rows].amin(-1) + config.contact_depth  # (G, P, 7)
         robust = robust_gap(gap, config.contact_sigma)
