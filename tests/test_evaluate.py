@@ -18,10 +18,12 @@ def test_eval_writes_metrics_report_plots_and_sheet(
         "eval", "--data", str(synth_root), "--split", "all", "--limit", "3",
         "--object-ckpt", str(tiny_checkpoints / "objectnet.pt"),
         "--human-ckpt", str(tiny_checkpoints / "humannet.pt"), "--out", str(out),
+        "--compare",
     ])  # fmt: skip
     assert code == 0
     printed = capsys.readouterr().out
     assert "Table 1" in printed and "Table 6" in printed
+    assert "per category" not in printed  # the tables alone
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(TOP_LEVEL) <= set(metrics)
     assert metrics["frames"] == 3 and metrics["people"] == 3
@@ -32,6 +34,10 @@ def test_eval_writes_metrics_report_plots_and_sheet(
     report = (out / "report.md").read_text()
     for heading in ("Table 1", "Table 3", "Table 4", "Table 6", "per category"):
         assert heading in report
+    alone = metrics["networks_alone"]
+    assert alone["refine"] is False and alone["frames"] == 3
+    assert "| humanscene, refined |" in report
+    assert "| humanscene, networks alone |" in report
     for name in ("per_category.png", "errors.png", "time_vs_iou.png"):
         assert Image.open(out / name).size[0] > 100
     sheet = Image.open(out / "qualitative.png")
@@ -44,6 +50,7 @@ def test_eval_writes_metrics_report_plots_and_sheet(
         (["--data", "/nonexistent/data"], "no such dataset folder"),
         (["--ckpt", "x.pt"], "not --ckpt"),
         (["--limit", "0"], "--limit must be at least 1"),
+        (["--compare", "--no-refine"], "--compare sets the refined beside"),
     ],
 )
 def test_eval_errors_are_named(synth_root, extra, message, tmp_path, capsys):

@@ -175,15 +175,15 @@ def run_eval_command(args: argparse.Namespace) -> int:
             raise InputError(
                 "eval scene takes --object-ckpt and --human-ckpt, not --ckpt"
             )
-        from humanscene.evaluate import run_eval
+        from humanscene.evaluate import evaluated_runs, run_eval
         from humanscene.metrics.report import report_markdown
 
         metrics = run_eval(
             args.data, args.out, args.split, args.object_ckpt, args.human_ckpt,
             args.precision, args.limit, progress=sys.stderr.isatty(),
-            refine=args.refine, masks=args.masks,
+            refine=args.refine, masks=args.masks, compare=args.compare,
         )  # fmt: skip
-        print(report_markdown({"humanscene": metrics}).split("## humanscene:")[0])
+        print(report_markdown(evaluated_runs(metrics)).split("## humanscene, ")[0])
         print(f"wrote {args.out}/metrics.json, report.md, plots, qualitative.png")
         return 0
     if args.object_ckpt or args.human_ckpt:
@@ -548,6 +548,10 @@ def build_parser() -> argparse.ArgumentParser:
         "2D boxes as a detector gives them (people: BlazePose's masks)",
     )  # fmt: skip
     _refine_flag(evaluate)
+    evaluate.add_argument(
+        "--compare", action="store_true",
+        help="scene: the networks alone too, beside the refined in report.md",
+    )  # fmt: skip
     evaluate.add_argument("--limit", type=int, help="scene: only the first N frames")
     evaluate.add_argument(
         "--out", required=True, help="folder for metrics.json and the report"

@@ -19,6 +19,7 @@ truth, as Fig. 3).
 
 from __future__ import annotations
 
+import copy
 import json
 from pathlib import Path
 
@@ -264,6 +265,15 @@ def dataset_frames(data: str | Path, split: str, body):
     return SynthDataset(root, split)
 
 
+def evaluated_runs(metrics: dict) -> dict[str, dict]:
+    """The report's rows of one ``run_eval``: name -> metrics."""
+    name = "humanscene, refined" if metrics["refine"] else "humanscene, networks alone"
+    runs = {name: metrics}
+    if "networks_alone" in metrics:
+        runs["humanscene, networks alone"] = metrics["networks_alone"]
+    return runs
+
+
 def run_eval(
     data: str | Path,
     out: str | Path,
@@ -276,12 +286,17 @@ def run_eval(
     progress: bool = True,
     refine: bool = True,
     masks: str = "true",
+    compare: bool = False,
 ) -> dict:
     """Evaluate the Reconstructor on a split (with the joint refinement unless
     ``refine`` is False); write the report; return metrics. ``masks="box"``
     gives it the true 2D boxes alone, as a real detector would: objects get
-    their filled boxes, people BlazePose's masks."""
+    their filled boxes, people BlazePose's masks. ``compare``: the networks
+    alone too, on the same frames (``metrics["networks_alone"]``, beside the
+    refined in ``report.md``)."""
     check_masks(masks)
+    if compare and not refine:
+        raise InputError("--compare sets the refined beside --no-refine; drop one")
     if limit is not None and limit < 1:
         raise InputError(f"--limit must be at least 1; got {limit}")
     if not Path(data).is_dir():
@@ -294,6 +309,10 @@ def run_eval(
     count = len(frames) if limit is None else min(limit, len(frames))
     shown = set(np.linspace(0, count - 1, min(sheet_frames, count)).round().astype(int))
     evaluator, sheet = Evaluator(reconstructor.body), []
+    plain = None
+    if compare:  # the same networks, without the refinement
+        plain, alone = copy.copy(reconstructor), Evaluator(reconstructor.body)
+        plain.refine = None
     for i in tqdm(range(count), "frames", disable=not progress):
         sample = frames[i]
         truth = sample.scene
@@ -304,12 +323,17 @@ def run_eval(
             detections = Detections.from_scene(truth)
         pred = reconstructor(image, detections, truth.camera)
         evaluator.add(pred, truth, pred.meta["seconds"]["total"])
+        if plain is not None:
+            unrefined = plain(image, detections, truth.camera)
+            alone.add(unrefined, truth, unrefined.meta["seconds"]["total"])
         if i in shown:
             sheet.append(comparison_row(image, pred, truth, reconstructor.body))
     metrics = evaluator.summary()
     metrics["split"], metrics["precision"] = split, precision
     metrics["refine"], metrics["masks"] = refine, masks
-    runs = {"humanscene": metrics}
+    if plain is not None:
+        metrics["networks_alone"] = alone.summary() | {"refine": False}
+    runs = evaluated_runs(metrics)
     write_all_atomic(out, {
         "metrics.json": json.dumps(metrics, indent=1),
         "report.md": report_markdown(runs, str(data)),
