@@ -30,6 +30,9 @@ def test_summary_pairs_seeds_and_says_what_the_discriminator_did():
     assert "mpjpe -20.00 ± 1.00 (better)" in text  # lower MPJPE is better
     assert "pa_mpjpe +0.00 ± 0.00 (within the seed spread)" in text
     assert summary["columns"]["human"][0] == "mpjpe" and "object" not in summary
+    assert "5.0 min per run" in text
+    by_epochs = ablation_markdown(summarize_ablation(results | {"epochs": 1}))
+    assert "1 epoch per run" in by_epochs
 
 
 @pytest.mark.parametrize(

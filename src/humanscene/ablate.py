@@ -126,7 +126,7 @@ def run_ablation(
                      "overrides": list(overrides)}  # fmt: skip
     budget = [f"epochs={epochs}", "minutes=0"] if epochs else [
         "epochs=1000", f"minutes={minutes}"]  # fmt: skip
-    told = f"{epochs} epochs" if epochs else f"{minutes} min"
+    told = f"{epochs} epoch{'' if epochs == 1 else 's'}" if epochs else f"{minutes} min"
     for module in modules:
         base, chosen, train = plans[module]
         base = apply_preset(base, preset)

@@ -186,7 +186,8 @@ def ablation_markdown(summary: dict) -> str:
     with mean ± standard deviation over seeds, and each addition's paired
     effect."""
     epochs = summary.get("epochs", 0)
-    budget = f"{epochs} epochs" if epochs else f"{summary['minutes']} min"
+    plural = "" if epochs == 1 else "s"
+    budget = f"{epochs} epoch{plural}" if epochs else f"{summary['minutes']} min"
     parts = [
         f"# Ablation: {summary['seeds']} seeds, {budget} per run, "
         f"preset {summary['preset']}\n",
