@@ -81,7 +81,7 @@ def test_the_last_snap_rests_predicted_soles_just_inside_the_surface():
     left it."""
     from humanscene.physics.refine import RefineConfig
 
-    body, segments = standing_body(sunk=-0.03)
+    body, segments = standing_body(sunk=-0.05)
     legs = torch.tensor([["Leg" in name for name in CONTACT_SEGMENTS]])
     args = (body, body[:, ::20], torch.tensor([[200.0, 100, 300, 460]]), segments,
             Box3D.stack([]), PartLayout.from_objects([]), torch.zeros(0, 4), K,

@@ -1,6 +1,6 @@
 """A fast joint refinement of a reconstructed frame (docs/spec.md §13).
 
-A few dozen Adam steps, all people and objects at once, over each person's
+A few Adam steps (5), all people and objects at once, over each person's
 root position and each object's centre, yaw and size (log scale), minimising
 
 - body vertices inside the furniture's parts or below the floor,
@@ -54,9 +54,9 @@ class RefineConfig:
     keypoint_fit: bool = True
     """First turn and move each person onto BlazePose's torso keypoints
     (:mod:`humanscene.physics.keypoint_fit`), where it sees them."""
-    steps: int = 10
+    steps: int = 5
     """Adam steps."""
-    lr: float = 0.02
+    lr: float = 0.03
     """Adam step size (metres, radians and log-size units alike), falling
     linearly to a tenth over the steps."""
     lift: bool = True
