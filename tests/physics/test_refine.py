@@ -129,3 +129,33 @@ def test_the_first_lift_raises_a_deeply_sunk_body_beyond_the_steps_reach():
     assert lowest["bed", False] < -0.2  # one step moves 2 cm
     assert lowest["bed", True] > lowest["bed", False] + 0.1
     assert lowest["floor", True] == lowest["floor", False] < -0.2
+
+
+def test_the_snap_rests_a_seated_body_on_its_seat(chair):
+    """Only the gluteus is predicted touching: the body moves down until it
+    is just inside the chair's seat, not the floor."""
+    from humanscene.physics.refine import RefineConfig
+
+    objects = [chair(0.0)]
+    seat = PartLayout.from_objects(objects).boxes(objects[0].box[None])[0]
+    top = float(seat.center[2] + seat.size[2] / 2)
+    grid = torch.stack(torch.meshgrid(
+        torch.linspace(-0.1, 0.1, 5), torch.linspace(-0.1, 0.1, 5),
+        torch.linspace(0, 0.8, 9), indexing="ij"), -1).reshape(-1, 3)  # fmt: skip
+    body = (grid + seat.center * torch.tensor([1.0, 1, 0]) + torch.tensor(
+        [0, 0, top + 0.04]))[None]  # fmt: skip
+    order = body[0, :, 2].argsort()
+    segments = {name: order[:25] if name == "gluteus" else order[-25:]
+                for name in CONTACT_SEGMENTS}  # fmt: skip
+    gluteus = torch.tensor([[name == "gluteus" for name in CONTACT_SEGMENTS]])
+    corners = project(world_to_camera(objects[0].box.corners(), POSE), K)
+    box2d = torch.cat([corners.amin(0), corners.amax(0)])[None]
+    result = refine_scene(
+        body, body[:, ::10], torch.tensor([[200.0, 100, 300, 460]]), segments,
+        Box3D.stack([o.box for o in objects]), PartLayout.from_objects(objects),
+        box2d, K, POSE, (640, 480), RefineConfig(steps=1, lift=False), gluteus,
+    )  # fmt: skip
+    moved = body + result.translation[:, None]
+    parts = PartLayout.from_objects(objects).boxes(result.objects)
+    nearest = float(scene_distance(moved[0, segments["gluteus"]], parts).min())
+    assert abs(nearest + 0.002) < 1e-4

@@ -17,9 +17,9 @@ root position and each object's centre, yaw and size (log scale), minimising
 
 Before the steps, each person rises to the height of least cost among a few
 candidates (the lift: a body sunk deep into a bed comes out of it); after
-them, a person whose soles are predicted touching moves straight down or up
-until its lowest sole is just inside the surface (the snap: strict contact
-with few vertices in). The bodies move rigidly (their pose and shape are
+them, each person moves straight down or up until the nearest of its
+supporting segments predicted touching (soles, seat, back) is just inside
+its surface (the snap: strict contact with few vertices in). The bodies move rigidly (their pose and shape are
 kept), so no body-model call is needed per step.
 """
 
@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.rotations import rotation_z
 from humanscene.geometry.sdf import box_signed_distance
@@ -67,9 +68,9 @@ class RefineConfig:
     furniture's alone: a body whose feet sink into a floor the camera's
     estimate put too high stays where the image has it)."""
     snap: bool = True
-    """Last move each person whose soles the contact head predicts touching
-    straight up or down until its lowest sole vertex is ``snap_depth`` into
-    the nearest surface."""
+    """Last move each person straight up or down until the nearest of its
+    supporting segments (soles, gluteus, back, thighs) that the contact head
+    predicts touching is ``snap_depth`` into its surface."""
     snap_depth: float = 0.002
     snap_reach: float = 0.1
     """... where that is at most this far, metres."""
@@ -175,6 +176,9 @@ def _lifted(
     return torch.stack([torch.zeros_like(best), torch.zeros_like(best), best], -1)
 
 
+SUPPORTS = [i for i, name in enumerate(CONTACT_SEGMENTS) if "Hand" not in name]
+
+
 def _snapped(
     body: Tensor,
     rows: Tensor,
@@ -182,17 +186,20 @@ def _snapped(
     parts: Box3D | None,
     config: RefineConfig,
 ) -> Tensor:
-    """(P, 3) vertical moves that put each person's lowest sole vertex
-    ``snap_depth`` into the nearest surface, for the people whose soles
-    (``L_Leg``, ``R_Leg``) are predicted touching and who are within
-    ``snap_reach`` of it; 0 for the others."""
-    soles = body[:, rows[:2].reshape(-1)]  # (P, S, 3)
-    distance = soles[..., 2]
+    """(P, 3) vertical moves that put, of each person's supporting segments
+    (soles, gluteus, back, thighs: not the hands) that the contact head
+    predicts touching, the nearest to its surface ``snap_depth`` into it,
+    where that is within ``snap_reach``; 0 for the others."""
+    rows = rows[SUPPORTS]  # (G, S)
+    points = body[:, rows.reshape(-1)]  # (P, G * S, 3)
+    distance = points[..., 2]
     if parts is not None and len(parts):
-        to_parts = box_signed_distance(soles.reshape(-1, 3), parts).amin(-1)
+        to_parts = box_signed_distance(points.reshape(-1, 3), parts).amin(-1)
         distance = torch.minimum(distance, to_parts.view(distance.shape))
-    gap = distance.amin(-1) + config.snap_depth  # (P,)
-    keep = touch[:, :2].any(-1) & (gap.abs() <= config.snap_reach)
+    gap = distance.view(len(body), *rows.shape).amin(-1) + config.snap_depth
+    gap = torch.where(touch[:, SUPPORTS], gap, torch.full_like(gap, float("inf")))
+    gap = gap.gather(1, gap.abs().argmin(1, keepdim=True))[:, 0]  # (P,)
+    keep = gap.abs() <= config.snap_reach
     down = torch.where(keep, -gap, torch.zeros_like(gap))
     return torch.stack([torch.zeros_like(down), torch.zeros_like(down), down], -1)
 
