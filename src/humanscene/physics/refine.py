@@ -87,7 +87,7 @@ class RefineConfig:
     """Weight per metre of the gap of the segments predicted touching (the
     contact head's), pulled onto the nearest surface however far."""
     overlap: float = 100.0
-    box_overlap: float = 1000.0
+    box_overlap: float = 5000.0
     """Weight of the whole boxes' interpenetration (their separating-axis
     depth plus ``box_margin``, squared): what the overlapping-pairs metric
     counts, where the part term allows a chair under a table's top."""
