@@ -19,8 +19,9 @@ Before the steps, each person rises to the height of least cost among a few
 candidates (the lift: a body sunk deep into a bed comes out of it); after
 them, each person moves straight down or up until the nearest of its
 supporting segments predicted touching (soles, seat, back) is just inside
-its surface (the snap: strict contact with few vertices in). The bodies move rigidly (their pose and shape are
-kept), so no body-model call is needed per step.
+its surface (the snap: strict contact with few vertices in). The bodies
+move rigidly (their pose and shape are kept), so no body-model call is
+needed per step.
 """
 
 from __future__ import annotations
