@@ -35,9 +35,9 @@ class HumanLossTerms:
     translation: Tensor
     heading: Tensor
     contact: Tensor
-    penetration: Tensor | None = None
-    """With the physical terms (``train.human``): :mod:`humanscene.losses.physical`."""
-    touch: Tensor | None = None
+    penetration: Tensor
+    """Zero here; set with the physical terms (:mod:`humanscene.losses.physical`)."""
+    touch: Tensor
 
 
 def root_relative(points: Tensor, joints: Tensor) -> Tensor:

@@ -25,9 +25,9 @@ class ObjectLossTerms:
     distance_bin: Tensor
     distance_residual: Tensor
     offset: Tensor
-    overlap: Tensor | None = None
-    """With the physical terms (``train.object``): :mod:`humanscene.losses.physical`."""
-    floor: Tensor | None = None
+    overlap: Tensor
+    """Zero here; set with the physical terms (:mod:`humanscene.losses.physical`)."""
+    floor: Tensor
 
 
 def object_loss_terms(pred: BoxParams, target: BoxParams) -> ObjectLossTerms:

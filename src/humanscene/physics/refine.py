@@ -45,6 +45,7 @@ from humanscene.physics.terms import (
     penetration,
     robust_gap,
     sample_vertices,
+    scene_distance,
     segment_rows,
 )
 
@@ -192,11 +193,7 @@ def _snapped(
     predicts touching, the nearest to its surface ``snap_depth`` into it,
     where that is within ``snap_reach``; 0 for the others."""
     rows = rows[SUPPORTS]  # (G, S)
-    points = body[:, rows.reshape(-1)]  # (P, G * S, 3)
-    distance = points[..., 2]
-    if parts is not None and len(parts):
-        to_parts = box_signed_distance(points.reshape(-1, 3), parts).amin(-1)
-        distance = torch.minimum(distance, to_parts.view(distance.shape))
+    distance = scene_distance(body[:, rows.reshape(-1)], parts)  # (P, G * S)
     gap = distance.view(len(body), *rows.shape).amin(-1) + config.snap_depth
     gap = torch.where(touch[:, SUPPORTS], gap, torch.full_like(gap, float("inf")))
     gap = gap.gather(1, gap.abs().argmin(1, keepdim=True))[:, 0]  # (P,)
@@ -266,13 +263,14 @@ def refine_scene(
 
     layout = PartLayout(layout.owner, layout.center.float(), layout.size.float())
     other = other_objects(layout.owner).float()
-    near = _parts_near(layout.boxes(objects.to(torch.float32)), body)
+    initial_parts = layout.boxes(objects.to(torch.float32))
+    near = _parts_near(initial_parts, body)
     near_count = int(near.sum())
     move = torch.zeros(count, 3)
     if config.lift and count:
         move = _lifted(
-            body, joints, rows, touch, layout.boxes(objects.to(torch.float32))[near]
-            if near_count else None, view, K, person_scale, config,
+            body, joints, rows, touch, initial_parts[near] if near_count else None,
+            view, K, person_scale, config,
         )  # fmt: skip
     move.requires_grad_(True)
     shift = torch.zeros(objects_count, 3, requires_grad=True)
