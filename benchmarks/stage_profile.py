@@ -4,7 +4,7 @@ RelationNet, regressors, box decoding, body model, refinement, template
 meshes, consistency, Scene building), on `humanscene bench`'s frame.
 
     python benchmarks/stage_profile.py [--config shipped|paper] [--frames N]
-        [--no-refine]
+        [--no-refine] [--runtime torch|openvino]
 
 Prints, per label, the milliseconds per frame (a label's time includes the
 labels inside it) and its share of the frame, and the busiest torch
@@ -75,6 +75,7 @@ def main() -> None:
     parser.add_argument("--config", choices=["shipped", "paper"], default="shipped")
     parser.add_argument("--frames", type=int, default=10)
     parser.add_argument("--no-refine", action="store_true")
+    parser.add_argument("--runtime", choices=["torch", "openvino"], default=None)
     args = parser.parse_args()
     for name, label in FUNCTIONS.items():
         setattr(infer, name, labelled(getattr(infer, name), label))
@@ -82,7 +83,9 @@ def main() -> None:
         method = getattr(infer.Reconstructor, name)
         setattr(infer.Reconstructor, name, labelled(method, label))
     body = load_body_model("anny")
-    reconstructor = reconstructor_for(args.config, "bf16", body, not args.no_refine)
+    reconstructor = reconstructor_for(
+        args.config, "bf16", body, not args.no_refine, args.runtime
+    )
     label_modules(reconstructor)
     image, detections, camera = bench_frame(640, 480)
     for _ in range(3):  # warm-up
@@ -100,8 +103,9 @@ def main() -> None:
         if label in events:
             ms = events[label].cpu_time_total / args.frames / 1e3
             rows.append((ms, label))
-    print(f"{args.config}, 640x480, bf16, refine {not args.no_refine}, "
-          f"{args.frames} frames, torch {torch.__version__}")  # fmt: skip
+    print(f"{args.config}, 640x480, bf16, refine {not args.no_refine}, trunks "
+          f"on {reconstructor.runtime}, {args.frames} frames, "
+          f"torch {torch.__version__}")  # fmt: skip
     print("| step | ms per frame | share |\n|---|---|---|")
     for ms, label in sorted(rows, reverse=True):
         print(f"| {label} | {ms:.1f} | {100 * ms / frame:.0f}% |")

@@ -1,12 +1,21 @@
-"""Shared fixtures. The anny body model is built once per machine (cache folder)."""
+"""Shared fixtures. The anny body model is built once per machine (cache folder).
+
+The networks' trunks run eagerly here unless a test names a runtime
+(``$HUMANSCENE_RUNTIME``, inherited by the CLI's subprocesses): converting
+every freshly initialised network for OpenVINO would take seconds each.
+"""
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 import pytest
 import torch
 
 from humanscene.constants import SMPL_PARENTS
+
+os.environ.setdefault("HUMANSCENE_RUNTIME", "torch")
 
 
 @pytest.fixture(scope="session")

@@ -20,12 +20,13 @@ def test_the_bench_frame_is_deterministic_and_in_the_image():
 def test_a_tiny_bench_times_both_configurations():
     torch.manual_seed(0)
     result = run_bench(frames=1, warmup=0, width=96, height=64)
-    assert set(result) == {"reference", "paper", "shipped"}
+    assert set(result) == {"reference", "runtime", "paper", "shipped"}
+    assert result.pop("runtime") == "torch"  # $HUMANSCENE_RUNTIME in conftest
     reference = result.pop("reference")["median_s"]
     for row in result.values():
         assert 0 < row["median_s"] <= row["p90_s"] + 1e-9
         assert row["ratio"] == pytest.approx(row["median_s"] / reference)
-        assert row["first_frame_s"] > 0
+        assert row["first_frame_s"] > 0 and row["load_s"] > 0
         assert set(row["stages"]) == {"blazepose", "human", "keypoint_fit",
                                       "consistency", "objects", "refine"}  # fmt: skip
 
@@ -34,7 +35,7 @@ def test_a_tiny_bench_times_both_configurations():
 def test_bench_json(capsys):
     assert main(["bench", "--json", "--frames", "1", "--size", "320x240"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert set(result) == {"reference", "paper", "shipped"}
+    assert set(result) == {"reference", "runtime", "paper", "shipped"}
     assert result["paper"]["ratio"] > 0
     assert main(["bench", "--frames", "1", "--size", "320x240"]) == 0
     assert "x reference" in capsys.readouterr().out

@@ -409,3 +409,35 @@ def test_the_contact_heads_verdicts_go_to_the_people_and_the_refinement():
     flags = touching([dataclasses.replace(person, contact=c) for c in contact])
     assert flags.shape == (2, 7) and flags.sum() == 1
     assert touching([person]) is None  # no head, no verdicts
+
+
+def test_the_openvino_runtime_gives_the_eager_scene(
+    reconstructor, frame, tmp_path, monkeypatch
+):
+    """The trunks compiled by OpenVINO (float32) reconstruct the frame as the
+    eager ones do; the networks' weights stay."""
+    pytest.importorskip("openvino")
+    from humanscene.infer import Reconstructor
+
+    monkeypatch.setenv("HUMANSCENE_CACHE", str(tmp_path))
+    image, truth = frame
+    detections = Detections.from_scene(truth)
+    nets = reconstructor.object_net, reconstructor.human_net, reconstructor.body
+    state = {k: v.clone() for k, v in nets[1].state_dict().items()}
+    try:
+        eager = Reconstructor(*nets, "32", runtime="torch")(
+            image, detections, truth.camera
+        )
+        compiled = Reconstructor(*nets, "32", runtime="openvino")
+        assert compiled.runtime == "openvino"
+        scene = compiled(image, detections, truth.camera)
+    finally:  # the shared networks back as the fixture made them
+        Reconstructor(*nets, reconstructor.precision, runtime="torch")
+    assert len(list((tmp_path / "openvino").glob("*/model.xml"))) == 4
+    for a, b in zip(scene.objects, eager.objects, strict=True):
+        assert torch.allclose(a.box.center, b.box.center, atol=1e-3)
+        assert torch.allclose(a.box.size, b.box.size, atol=1e-3)
+    for a, b in zip(scene.humans, eager.humans, strict=True):
+        assert torch.allclose(a.transl, b.transl, atol=1e-3)
+        assert torch.allclose(a.pose, b.pose, atol=1e-3)
+    assert all(torch.equal(v, nets[1].state_dict()[k]) for k, v in state.items())

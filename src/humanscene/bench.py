@@ -62,14 +62,17 @@ def bench_frame(width: int, height: int, objects: int = 8, seed: int = 0):
     return image, detections, camera
 
 
-def reconstructor_for(name: str, precision: str, body, refine: bool = True):
+def reconstructor_for(
+    name: str, precision: str, body, refine: bool = True, runtime: str | None = None
+):
     """The Reconstructor of a configuration (see the module docstring), with
-    the joint refinement unless ``refine`` is False."""
+    the joint refinement unless ``refine`` is False, its trunks on ``runtime``."""
     settings = RefineConfig() if refine else None
     if name == "shipped":
         return Reconstructor(
-            load_object_net(), load_human_net(), body, precision, refine=settings
-        )
+            load_object_net(), load_human_net(), body, precision, refine=settings,
+            runtime=runtime,
+        )  # fmt: skip
     object_config = apply_preset(ObjectNetConfig(mask=True), name)
     human_config = apply_preset(HumanNetConfig(), name)
     return Reconstructor(
@@ -78,6 +81,7 @@ def reconstructor_for(name: str, precision: str, body, refine: bool = True):
         body,
         precision,
         refine=settings,
+        runtime=runtime,
     )
 
 
@@ -105,17 +109,23 @@ def run_bench(
     height: int = 480,
     precision: str = "bf16",
     refine: bool = True,
+    runtime: str | None = None,
 ) -> dict:
-    """``{"reference": {"median_s"}, config: {"median_s", "p90_s", "ratio",
+    """``{"reference": {"median_s"}, "runtime", config: {"median_s", "p90_s", "ratio",
     "first_frame_s", "stages": {stage: median_s}}}``: ``ratio`` is the median
     over the reference's (:func:`reference_seconds`, timed in the same run);
-    ``first_frame_s`` the first frame after the networks load (start-up)."""
+    ``load_s`` building the Reconstructor (the networks made and their
+    trunks compiled, the runtime's converted trunks read from the cache),
+    ``first_frame_s`` the first frame after it (start-up)."""
     body = load_body_model("anny")
     image, detections, camera = bench_frame(width, height)
     reference = reference_seconds(frames, warmup, precision)
     out: dict = {"reference": {"median_s": reference}}
     for name in CONFIGURATIONS:
-        reconstructor = reconstructor_for(name, precision, body, refine)
+        start = time.perf_counter()
+        reconstructor = reconstructor_for(name, precision, body, refine, runtime)
+        load = time.perf_counter() - start
+        out["runtime"] = reconstructor.runtime
         seconds: dict[str, list[float]] = {}
         first = None
         for i in range(warmup + frames):
@@ -129,6 +139,7 @@ def run_bench(
             "median_s": statistics.median(total),
             "p90_s": float(np.percentile(total, 90)),
             "ratio": statistics.median(total) / reference,
+            "load_s": load,
             "first_frame_s": first,
             "stages": {k: statistics.median(v) for k, v in seconds.items()},
         }

@@ -182,6 +182,7 @@ def run_eval_command(args: argparse.Namespace) -> int:
             args.data, args.out, args.split, args.object_ckpt, args.human_ckpt,
             args.precision, args.limit, progress=sys.stderr.isatty(),
             refine=args.refine, masks=args.masks, compare=args.compare,
+            runtime=args.runtime,
         )  # fmt: skip
         print(report_markdown(evaluated_runs(metrics)).split("## humanscene, ")[0])
         print(f"wrote {args.out}/metrics.json, report.md, plots, qualitative.png")
@@ -264,7 +265,11 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
     if image is not None and detections is not None:  # its errors before loading
         detections = Detections.load(detections, *image.shape[1::-1])
     reconstructor = Reconstructor.from_checkpoint(
-        args.object_ckpt, args.human_ckpt, args.precision, refine=args.refine
+        args.object_ckpt,
+        args.human_ckpt,
+        args.precision,
+        refine=args.refine,
+        runtime=args.runtime,
     )
     if many:
         return _reconstruct_many(args, reconstructor, camera, intrinsics)
@@ -356,7 +361,7 @@ def run_demo_command(args: argparse.Namespace) -> int:
 
     text = run_demo(
         args.out, args.frames, args.object_ckpt, args.human_ckpt, args.precision,
-        refine=args.refine,
+        refine=args.refine, runtime=args.runtime,
     )  # fmt: skip
     print(text, end="")
     print(f"wrote {args.out}/frame_*/ (scene.json, scene.glb, overlay.png, views.png)")
@@ -400,7 +405,7 @@ def run_bench_command(args: argparse.Namespace) -> int:
     width, height = args.size
     result = run_bench(
         args.frames, width=width, height=height, precision=args.precision,
-        refine=args.refine,
+        refine=args.refine, runtime=args.runtime,
     )  # fmt: skip
     if args.json:
         print(json.dumps(result))
@@ -435,11 +440,16 @@ def run_pack_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _refine_flag(parser: argparse.ArgumentParser) -> None:
+def _inference_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--refine", action=argparse.BooleanOptionalAction, default=True,
         help="the joint physical refinement after the networks (default: on; "
         "--no-refine gives the paper's pure feed-forward output)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--runtime", choices=["torch", "openvino"], default=None,
+        help="where the networks' image trunks run (default: $HUMANSCENE_RUNTIME, "
+        "else openvino where it is installed, else torch)",
     )  # fmt: skip
 
 
@@ -547,7 +557,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="scene|object: the objects' true occlusion masks, or their filled "
         "2D boxes as a detector gives them (people: BlazePose's masks)",
     )  # fmt: skip
-    _refine_flag(evaluate)
+    _inference_flags(evaluate)
     evaluate.add_argument(
         "--compare", action="store_true",
         help="scene: the networks alone too, beside the refined in report.md",
@@ -589,7 +599,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--human-ckpt", help="RUN/humannet.pt (default: shipped weights)"
     )
     reconstruct.add_argument("--precision", choices=["bf16", "32"], default="bf16")
-    _refine_flag(reconstruct)
+    _inference_flags(reconstruct)
     reconstruct.set_defaults(handler=run_reconstruct_command)
 
     view = commands.add_parser(
@@ -608,7 +618,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--object-ckpt", help="default: shipped weights")
     demo.add_argument("--human-ckpt", help="default: shipped weights")
     demo.add_argument("--precision", choices=["bf16", "32"], default="bf16")
-    _refine_flag(demo)
+    _inference_flags(demo)
     demo.set_defaults(handler=run_demo_command)
 
     ablate = commands.add_parser(
@@ -643,7 +653,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--frames", type=int, default=20, help="timed frames")
     bench.add_argument("--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT")
     bench.add_argument("--precision", choices=["bf16", "32"], default="bf16")
-    _refine_flag(bench)
+    _inference_flags(bench)
     bench.add_argument("--json", action="store_true", help="one JSON object")
     bench.set_defaults(handler=run_bench_command)
 

@@ -49,12 +49,13 @@ def run_demo(
     precision: str = "bf16",
     seed: int = DEMO_SEED,
     refine: bool = True,
+    runtime: str | None = None,
 ) -> str:
     """Make the room, reconstruct and export each frame under ``out/frame_NN``;
     write ``out/metrics.json`` and ``out/metrics.md``. Returns the table."""
     out = Path(out)
     reconstructor = Reconstructor.from_checkpoint(
-        object_ckpt, human_ckpt, precision, refine=refine
+        object_ckpt, human_ckpt, precision, refine=refine, runtime=runtime
     )
     body = reconstructor.body
     config = SynthConfig(rooms=1, frames_per_room=frames, seed=seed)

@@ -287,9 +287,11 @@ def run_eval(
     refine: bool = True,
     masks: str = "true",
     compare: bool = False,
+    runtime: str | None = None,
 ) -> dict:
     """Evaluate the Reconstructor on a split (with the joint refinement unless
-    ``refine`` is False); write the report; return metrics. ``masks="box"``
+    ``refine`` is False; its trunks on ``runtime``, the default where None);
+    write the report; return metrics. ``masks="box"``
     gives it the true 2D boxes alone, as a real detector would: objects get
     their filled boxes, people BlazePose's masks. ``compare``: the networks
     alone too, on the same frames (``metrics["networks_alone"]``, beside the
@@ -303,7 +305,7 @@ def run_eval(
         raise InputError(f"{data}: no such dataset folder")
     out = check_writable(out)
     reconstructor = Reconstructor.from_checkpoint(
-        object_ckpt, human_ckpt, precision, refine=refine
+        object_ckpt, human_ckpt, precision, refine=refine, runtime=runtime
     )
     frames = dataset_frames(data, split, reconstructor.body)
     count = len(frames) if limit is None else min(limit, len(frames))
@@ -330,6 +332,7 @@ def run_eval(
             sheet.append(comparison_row(image, pred, truth, reconstructor.body))
     metrics = evaluator.summary()
     metrics["split"], metrics["precision"] = split, precision
+    metrics["runtime"] = reconstructor.runtime
     metrics["refine"], metrics["masks"] = refine, masks
     if plain is not None:
         metrics["networks_alone"] = alone.summary() | {"refine": False}

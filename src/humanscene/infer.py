@@ -63,6 +63,7 @@ from humanscene.models.layout_net import (
 )
 from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
+from humanscene.models.runtime import check_runtime, default_runtime, use_runtime
 from humanscene.physics.keypoint_fit import fit_to_keypoints
 from humanscene.physics.refine import RefineConfig, refine_scene
 from humanscene.physics.terms import PartLayout
@@ -131,11 +132,17 @@ class Reconstructor:
         object_net, human_net: trained networks (``load_object_net``,
             ``load_human_net``).
         body: the body model HumanNet was trained with.
-        precision: ``"bf16"`` (autocast) or ``"32"``.
+        precision: ``"bf16"`` (the image trunks in bfloat16, but
+            EfficientNet-Lite0; the rest in float32) or ``"32"``.
         layout_net: optional LayoutNet (``load_layout_net``): without a camera
             pose, it gives the pose and the room's layout box.
         refine: the joint refinement's settings (:mod:`humanscene.physics.refine`),
             or None for the pure feed-forward output (the paper's protocol).
+        runtime: where the networks' image trunks run
+            (:mod:`humanscene.models.runtime`): ``"openvino"`` (the default
+            where it is installed) or ``"torch"``. The networks' trunks are
+            switched in place: networks shared by two Reconstructors run as
+            the one made last sets them.
     """
 
     def __init__(
@@ -146,6 +153,7 @@ class Reconstructor:
         precision: str = "bf16",
         layout_net: LayoutNet | None = None,
         refine: RefineConfig | None = None,
+        runtime: str | None = None,
     ) -> None:
         if precision not in ("bf16", "32"):
             raise InputError(f"precision must be 'bf16' or '32'; got {precision!r}")
@@ -156,6 +164,11 @@ class Reconstructor:
         self.precision = precision
         self.layout_net = None if layout_net is None else layout_net.eval()
         self.refine = refine
+        self.runtime = check_runtime(runtime or default_runtime())
+        trunks = self.object_net.trunk_inputs() + self.human_net.trunk_inputs()
+        if self.layout_net is not None:
+            trunks += self.layout_net.trunk_inputs()
+        use_runtime(trunks, self.runtime, precision)
         self._pose_finder = None
         self._renderer = None
 
@@ -167,6 +180,7 @@ class Reconstructor:
         precision="bf16",
         layout_ckpt: str | Path | None = None,
         refine: bool = True,
+        runtime: str | None = None,
     ) -> Reconstructor:
         """A Reconstructor from ``objectnet.pt`` and ``humannet.pt`` files (or
         packed ``.safetensors``); the shipped weights where one is None. The
@@ -177,10 +191,8 @@ class Reconstructor:
         if layout_ckpt is not None or LAYOUT_WEIGHTS.is_file():
             layout = load_layout_net(layout_ckpt)
         return cls(load_object_net(object_ckpt), human, body_model_for(human.config),
-                   precision, layout, RefineConfig() if refine else None)  # fmt: skip
-
-    def _autocast(self):
-        return torch.autocast("cpu", torch.bfloat16, enabled=self.precision == "bf16")
+                   precision, layout, RefineConfig() if refine else None,
+                   runtime)  # fmt: skip
 
     def pose_finder(self):
         """BlazePose, loaded on first use (None where mediapipe is missing and
@@ -216,10 +228,10 @@ class Reconstructor:
             RenderMesh(v.double().numpy(), faces, instance=p)
             for p, v in enumerate(vertices_world)
         ]
-        out = self._renderer.render(
-            meshes, View.from_camera(camera), amodal=range(len(meshes))
+        view = View.from_camera(camera)
+        return torch.from_numpy(
+            self._renderer.silhouettes(meshes, view, range(len(meshes)))
         )
-        return torch.from_numpy(out.amodal)
 
     @torch.no_grad()
     def __call__(
@@ -367,8 +379,7 @@ class Reconstructor:
     def _layout(self, images, K, meta: dict):
         """LayoutNet's camera pose (its level frame as the world) and the
         room's layout box in it; what it estimated goes into ``meta``."""
-        with self._autocast():
-            pred = self.layout_net(*layout_inputs(images, K[None]))
+        pred = self.layout_net(*layout_inputs(images, K[None]))
         pitch, roll = (float(torch.rad2deg(a[0])) for a in pred.pitch_roll())
         height = float(pred.height[0])
         meta["layout"] = (
@@ -388,16 +399,15 @@ class Reconstructor:
             None if world_from_camera is None else world_from_camera.expand(count, 4, 4)
         )
         zeros = torch.zeros(count * objects, dtype=torch.long)
-        with self._autocast():
-            inputs = human_net_inputs(
-                self.human_net, images, person_boxes, K.expand(count, 3, 3),
-                boxes2d.repeat(count, 1),
-                torch.arange(count).repeat_interleave(objects),
-                pose, **estimate_tensors(seen, *images.shape[-2:]),
-                person_images=torch.zeros(count, dtype=torch.long),
-                object_images=zeros,
-            )  # fmt: skip
-            pred = self.human_net(**inputs)
+        inputs = human_net_inputs(
+            self.human_net, images, person_boxes, K.expand(count, 3, 3),
+            boxes2d.repeat(count, 1),
+            torch.arange(count).repeat_interleave(objects),
+            pose, **estimate_tensors(seen, *images.shape[-2:]),
+            person_images=torch.zeros(count, dtype=torch.long),
+            object_images=zeros,
+        )  # fmt: skip
+        pred = self.human_net(**inputs)
         return pred, camera_frame_body(self.body, pred)
 
     @staticmethod
@@ -477,13 +487,12 @@ class Reconstructor:
         count = len(objects)
         intrinsics = K.expand(count, 3, 3)
         poses = world_from_camera.expand(count, 4, 4)
-        with self._autocast():
-            crops, occlusion = object_net_inputs(
-                self.object_net, images, boxes2d, frames, masks
-            )
-            pred = self.object_net(
-                crops, occlusion, boxes2d, categories, frames, intrinsics, poses
-            )
+        crops, occlusion = object_net_inputs(
+            self.object_net, images, boxes2d, frames, masks
+        )
+        pred = self.object_net(
+            crops, occlusion, boxes2d, categories, frames, intrinsics, poses
+        )
         boxes = decode_boxes(pred.float(), boxes2d, categories, intrinsics, poses)
         return [furnished(o.category, boxes[k], o.box2d) for k, o in enumerate(objects)]
 

@@ -51,6 +51,8 @@ def test_occlusion_ids_and_amodal_masks(renderer):
     assert (
         out.amodal[1].sum() > visible_back.sum() + 100
     )  # the front box hides part of it
+    alone = renderer.silhouettes([back, front], View.from_camera(CAMERA), [1, 0])
+    assert (alone == out.amodal[::-1]).all()
 
 
 @pytest.mark.parametrize("pattern", ["wood", "stripes", "checks"])

@@ -221,14 +221,17 @@ def bench_markdown(
     and as a ratio to the reference timed in the same run."""
     reference = result["reference"]["median_s"]
     head = f"{frames} frames of one person and 8 objects at {size}, {precision}, "
+    head += f"trunks on {result.get('runtime', 'torch')}, "
     head += f"{threads} threads (seconds per frame); reference (torchvision's "
     head += f"ResNet-34, 8 crops of 256 px): {reference:.3f} s\n\n"
-    rows = {name: row for name, row in result.items() if name != "reference"}
+    rows = {k: row for k, row in result.items() if isinstance(row, dict)}
+    rows.pop("reference")
     return head + markdown_table(
-        ["configuration", "median", "p90", "x reference", "first frame",
+        ["configuration", "median", "p90", "x reference", "load", "first frame",
          "human", "objects", "refine"],
         [[name, f"{row['median_s']:.3f}", f"{row['p90_s']:.3f}",
-          f"{row['ratio']:.2f}", f"{row['first_frame_s']:.3f}",
+          f"{row['ratio']:.2f}", f"{row.get('load_s', 0):.2f}",
+          f"{row['first_frame_s']:.3f}",
           f"{row['stages'].get('human', 0):.3f}",
           f"{row['stages'].get('objects', 0):.3f}",
           f"{row['stages'].get('refine', 0):.3f}"]

@@ -134,6 +134,7 @@ class EfficientNetTrunk(nn.Module):
     """
 
     out_channels = 1280
+    runs_float32 = True  # also on a compiled runtime (humanscene.models.runtime)
 
     def __init__(self, extra_channels: int = 0) -> None:
         super().__init__()

@@ -394,6 +394,16 @@ class HumanNet(nn.Module):
         low, high = self.shape_range
         return low + (high - low) * torch.sigmoid(raw)
 
+    def trunk_inputs(self) -> list[tuple[nn.Module, tuple[int, ...]]]:
+        """The image trunks and the shapes of their inputs after the batch
+        (what :mod:`humanscene.models.runtime` compiles)."""
+        side = self.crop_size
+        trunks = [(self.trunk, (3 + int(self.mask_input), side, side))]
+        if self.object_trunk is not None:
+            side = self.object_crop_size
+            trunks.append((self.object_trunk, (3, side, side)))
+        return trunks
+
     def features(
         self,
         crops: Tensor,

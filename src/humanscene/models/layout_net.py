@@ -95,6 +95,11 @@ class LayoutNet(nn.Module):
         )
         self.register_buffer("size_prior", torch.tensor(size_prior))
 
+    def trunk_inputs(self) -> list[tuple[nn.Module, tuple[int, ...]]]:
+        """The image trunk and the shape of its input after the batch (what
+        :mod:`humanscene.models.runtime` compiles)."""
+        return [(self.trunk, (3, IMAGE_SIZE, IMAGE_SIZE))]
+
     def forward(self, images: Tensor, focal: Tensor) -> LayoutParams:
         """Outputs for letterboxed normalised images (B, 3, S, S) and their
         focal lengths over the longer side (B,)."""

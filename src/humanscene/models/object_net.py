@@ -162,6 +162,15 @@ class ObjectNet(nn.Module):
         self.distance_head = _head(in_dim, 2 * DISTANCE_BINS, head_hidden, dropout)
         self.offset_head = _head(in_dim, 2, head_hidden, dropout)
 
+    def trunk_inputs(self) -> list[tuple[nn.Module, tuple[int, ...]]]:
+        """The image trunks and the shapes of their inputs after the batch
+        (what :mod:`humanscene.models.runtime` compiles)."""
+        side = self.crop_size
+        trunks = [(self.trunk, (3, side, side))]
+        if self.mask_encoder is not None:
+            trunks.append((self.mask_encoder, (1, side, side)))
+        return trunks
+
     def forward(
         self,
         crops: Tensor,

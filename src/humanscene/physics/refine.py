@@ -331,18 +331,24 @@ def refine_scene(
     variables = [move, shift, turn, grow]
     if not count and not objects_count:
         return Refined(move.detach(), objects, {})
-    optimiser = torch.optim.Adam(variables, lr=config.lr, foreach=True)
+    optimiser = torch.optim.Adam(variables, lr=config.lr, fused=True)
     schedule = torch.optim.lr_scheduler.LinearLR(  # fine last steps to settle
         optimiser, 1.0, 0.1, total_iters=config.steps
     )
+    before = None
     with torch.enable_grad():
-        before = {k: float(v.detach()) for k, v in terms().items()}
         for _ in range(config.steps):
             optimiser.zero_grad(set_to_none=True)
-            total = sum(terms().values())
+            values = terms()
+            if before is None:  # the terms where the networks put everything
+                before = {k: float(v.detach()) for k, v in values.items()}
+            total = sum(values.values())
             total.backward()
             optimiser.step()
             schedule.step()
+    if before is None:  # no steps
+        with torch.no_grad():
+            before = {k: float(v) for k, v in terms().items()}
     refined = Box3D(
         center0 + shift.detach(), size0 * grow.detach().exp(),
         rotation_z(yaw0 + turn.detach()),
@@ -351,7 +357,7 @@ def refine_scene(
         parts = layout.boxes(refined) if objects_count else None
         with torch.no_grad():
             move += _snapped(body + move[:, None, :], rows, touch, parts, config)
-    with torch.enable_grad():
-        after = {k: float(v.detach()) for k, v in terms().items()}
+    with torch.no_grad():
+        after = {k: float(v) for k, v in terms().items()}
     energy = {k: (round(before[k], 5), round(after[k], 5)) for k in before}
     return Refined(move.detach(), refined, energy)

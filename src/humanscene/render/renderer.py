@@ -303,11 +303,7 @@ class Renderer:
             amodal: instance ids to also draw alone (``RenderOutput.amodal``),
                 or a function of the instance map (H, W) that picks them.
         """
-        if (view.width, view.height) != (self.width, self.height):
-            raise ValueError(
-                f"view is {view.width}x{view.height}, "
-                f"renderer {self.width}x{self.height}"
-            )
+        self._check_view(view)
         light = light or Light()
         uploaded = [self._upload(mesh) for mesh in meshes]
         try:
@@ -323,17 +319,44 @@ class Renderer:
             masks = None
             if amodal is not None:
                 ids = list(amodal(instance) if callable(amodal) else amodal)
-                masks = np.zeros((len(ids), self.height, self.width), dtype=bool)
-                for slot, k in enumerate(ids):
-                    self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-                    for mesh, vao in zip(meshes, uploaded, strict=True):
-                        if mesh.instance == k:
-                            self._draw(mesh, vao)
-                    masks[slot] = self._read(1, 1, "i4", np.int32) > 0
+                masks = self._alone(meshes, uploaded, ids)
         finally:
             for vao in uploaded:
                 vao.release()
         return RenderOutput(color, depth, instance, masks)
+
+    def silhouettes(
+        self, meshes: Sequence[RenderMesh], view: View, ids: Sequence[int]
+    ) -> np.ndarray:
+        """(K, H, W) bool: the pixels of each instance in ``ids`` drawn alone
+        (what ``render(..., amodal=ids)`` gives, without the whole picture)."""
+        self._check_view(view)
+        uploaded = [self._upload(mesh) for mesh in meshes]
+        try:
+            self._set_view(view, Light())
+            self.fbo.use()
+            self.ctx.enable(self._depth_test)
+            return self._alone(meshes, uploaded, list(ids))
+        finally:
+            for vao in uploaded:
+                vao.release()
+
+    def _check_view(self, view: View) -> None:
+        if (view.width, view.height) != (self.width, self.height):
+            raise ValueError(
+                f"view is {view.width}x{view.height}, "
+                f"renderer {self.width}x{self.height}"
+            )
+
+    def _alone(self, meshes, uploaded, ids: list[int]) -> np.ndarray:
+        masks = np.zeros((len(ids), self.height, self.width), dtype=bool)
+        for slot, k in enumerate(ids):
+            self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+            for mesh, vao in zip(meshes, uploaded, strict=True):
+                if mesh.instance == k:
+                    self._draw(mesh, vao)
+            masks[slot] = self._read(1, 1, "i4", np.int32) > 0
+        return masks
 
     def _upload(self, mesh: RenderMesh):
         faces = np.asarray(mesh.faces, dtype=np.int64)

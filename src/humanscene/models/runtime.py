@@ -1,0 +1,175 @@
+"""The networks' image trunks on a compiled runtime (docs/results.md "Runtimes").
+
+The trunks (the convolutions over the crops: ResNet-18, EfficientNet-Lite0)
+are most of the networks' operations; eager PyTorch runs them at a fraction
+of what the CPU can do on crops this small. With ``"openvino"`` each trunk
+is converted once to OpenVINO's IR (a dynamic batch, the crops' planes and
+size fixed), saved in the cache folder under a key of its weights, its input
+and the OpenVINO version, and compiled for the CPU in the Reconstructor's
+precision (``INFERENCE_PRECISION_HINT`` bf16 or f32; a CPU without bf16
+falls back to f32). The compiled model becomes the trunk's ``forward``: the
+module keeps its weights and its ``state_dict``; the rest of each network
+(RelationNet, heads, decoding) stays in PyTorch, in float32 (in bf16 it
+costs accuracy for little time: docs/results.md). ``"torch"`` runs the
+trunks eagerly. Inference only: a compiled trunk has no gradient. The converter's
+usage telemetry is switched off (``OPENVINO_TELEMETRY_OPTOUT=1``) unless the
+user set that variable.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import shutil
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from humanscene.cache import cache_dir
+from humanscene.errors import InputError
+
+RUNTIMES = ("torch", "openvino")
+PRECISION_HINTS = {"bf16": "bf16", "32": "f32"}
+RUNTIME_ENV = "HUMANSCENE_RUNTIME"
+TELEMETRY_ENV = "OPENVINO_TELEMETRY_OPTOUT"
+
+
+def default_runtime() -> str:
+    """``$HUMANSCENE_RUNTIME`` if set, else ``"openvino"`` where it is
+    installed, else ``"torch"``."""
+    if os.environ.get(RUNTIME_ENV):
+        return check_runtime(os.environ[RUNTIME_ENV])
+    return "openvino" if importlib.util.find_spec("openvino") else "torch"
+
+
+def check_runtime(runtime: str) -> str:
+    """``runtime`` if it is known and installed, else an InputError naming
+    the fix."""
+    if runtime not in RUNTIMES:
+        raise InputError(f"runtime must be one of {RUNTIMES}; got {runtime!r}")
+    if runtime == "openvino" and importlib.util.find_spec("openvino") is None:
+        raise InputError(
+            "runtime 'openvino' needs the openvino package: pip install "
+            "openvino (or use --runtime torch)"
+        )
+    return runtime
+
+
+def weights_key(module: nn.Module, input_shape: tuple[int, ...], version: str) -> str:
+    """A hex digest of the module's tensors (names, shapes, values), the input
+    shape after the batch and the converter's version."""
+    digest = hashlib.sha256(f"{input_shape}|{version}".encode())
+    for name, tensor in module.state_dict().items():
+        value = tensor.detach().cpu().contiguous().reshape(-1)
+        digest.update(f"{name}{tuple(value.shape)}{value.dtype}".encode())
+        digest.update(value.view(torch.uint8).numpy().tobytes())
+    return digest.hexdigest()[:24]
+
+
+class CompiledForward:
+    """A compiled trunk as a callable of (B, C, S, S) crops -> features,
+    float32, on the CPU."""
+
+    def __init__(self, compiled) -> None:
+        self.compiled = compiled
+        self.request = compiled.create_infer_request()
+
+    def __call__(self, images: torch.Tensor) -> torch.Tensor:
+        array = np.ascontiguousarray(images.detach().float().cpu().numpy())
+        self.request.infer([array], share_inputs=True)
+        return torch.from_numpy(self.request.get_output_tensor(0).data.copy())
+
+
+def _saved_ir(module: nn.Module, input_shape: tuple[int, ...], folder: Path):
+    """The trunk converted to OpenVINO's IR and saved as ``folder/model.xml``
+    (written to a temporary folder first, so a crash leaves no half IR); the
+    path, or the in-memory model where the cache cannot be written."""
+    os.environ.setdefault(TELEMETRY_ENV, "1")  # the converter reports nothing
+    import openvino as ov
+
+    example = torch.zeros(1, *input_shape)
+    shape = ov.PartialShape([-1, *input_shape])
+    with torch.no_grad(), warnings.catch_warnings():
+        # it traces with torch.jit.trace, which torch calls deprecated
+        warnings.filterwarnings("ignore", r"`torch\.jit\.trace", FutureWarning)
+        model = ov.convert_model(module, example_input=example, input=[shape])
+    staging = None
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(dir=folder.parent, prefix=".partial-"))
+        ov.save_model(model, staging / "model.xml", compress_to_fp16=False)
+        os.replace(staging, folder)
+    except (OSError, RuntimeError):  # read-only, full, or another process won
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+    path = folder / "model.xml"
+    return path if path.is_file() else model
+
+
+def compile_trunk(
+    module: nn.Module, input_shape: tuple[int, ...], precision: str
+) -> CompiledForward:
+    """``module`` (eval mode) compiled by OpenVINO for inputs (B, *input_shape)
+    in ``precision`` (``"bf16"`` or ``"32"``); its IR is cached (an
+    unreadable cache entry is converted again)."""
+    import openvino as ov
+
+    module = module.eval()
+    key = weights_key(module, input_shape, ov.__version__)
+    folder = cache_dir() / "openvino" / f"{type(module).__name__}-{key}"
+    config = {
+        "INFERENCE_PRECISION_HINT": PRECISION_HINTS[precision],
+        "INFERENCE_NUM_THREADS": torch.get_num_threads(),
+        "PERFORMANCE_HINT": "LATENCY",
+    }
+    core = ov.Core()
+    path = folder / "model.xml"
+    if path.is_file():
+        try:
+            return CompiledForward(core.compile_model(str(path), "CPU", config))
+        except RuntimeError:  # a damaged entry: convert it again
+            shutil.rmtree(folder, ignore_errors=True)
+    model = _saved_ir(module, input_shape, folder)
+    return CompiledForward(core.compile_model(
+        str(model) if isinstance(model, Path) else model, "CPU", config
+    ))  # fmt: skip
+
+
+def trunk_precision(module: nn.Module, precision: str) -> str:
+    """The precision a trunk runs in: ``precision``, but float32 for a trunk
+    that asks for it (``runs_float32``: EfficientNet-Lite0, whose depthwise
+    convolutions lose accuracy and gain little in bf16)."""
+    return "32" if getattr(module, "runs_float32", False) else precision
+
+
+class AutocastForward:
+    """A trunk's own forward under bfloat16 autocast, its output float32."""
+
+    def __init__(self, module: nn.Module) -> None:
+        self.module = module
+
+    def __call__(self, images: torch.Tensor) -> torch.Tensor:
+        with torch.autocast(images.device.type, torch.bfloat16):
+            return type(self.module).forward(self.module, images).float()
+
+
+def use_runtime(
+    trunks: list[tuple[nn.Module, tuple[int, ...]]], runtime: str, precision: str
+) -> None:
+    """Make each trunk (module, its input's shape after the batch) run on
+    ``runtime`` in ``precision`` (:func:`trunk_precision`): its ``forward``
+    becomes the compiled model (``"openvino"``), or its own under bf16
+    autocast (``"torch"``, ``"bf16"``), or its own (``"torch"``, ``"32"``)."""
+    check_runtime(runtime)
+    for module, input_shape in trunks:
+        module.__dict__.pop("forward", None)
+        chosen = trunk_precision(module, precision)
+        if runtime == "openvino":
+            module.forward = compile_trunk(module, input_shape, chosen)
+        elif chosen == "bf16":
+            module.forward = AutocastForward(module)

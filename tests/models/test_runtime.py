@@ -1,0 +1,118 @@
+import pytest
+import torch
+
+from humanscene.errors import InputError
+from humanscene.models import runtime
+from humanscene.models.backbones import ResNetTrunk
+from humanscene.models.runtime import (
+    check_runtime,
+    compile_trunk,
+    default_runtime,
+    trunk_precision,
+    use_runtime,
+    weights_key,
+)
+
+pytest.importorskip("openvino")
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("HUMANSCENE_CACHE", str(tmp_path))
+    return tmp_path / "openvino"
+
+
+@pytest.fixture(scope="module")
+def trunk():
+    torch.manual_seed(0)
+    return ResNetTrunk("resnet18").eval()
+
+
+def test_openvino_float32_matches_eager_at_any_batch(cache, trunk):
+    compiled = compile_trunk(trunk, (3, 64, 64), "32")
+    for batch in (3, 1):
+        crops = torch.randn(batch, 3, 64, 64)
+        with torch.no_grad():
+            expected = trunk(crops)
+        out = compiled(crops.contiguous(memory_format=torch.channels_last))
+        assert out.shape == expected.shape and out.dtype == torch.float32
+        assert torch.allclose(out, expected, atol=1e-4, rtol=1e-4)
+    bf16 = compile_trunk(trunk, (3, 64, 64), "bf16")(crops)
+    assert (bf16 - expected).abs().max() < 0.05 * expected.abs().max()
+
+
+def test_the_converted_trunk_is_cached_and_a_damaged_entry_converted_again(
+    cache, trunk, monkeypatch
+):
+    compile_trunk(trunk, (3, 64, 64), "32")
+    (entry,) = [p for p in cache.iterdir() if not p.name.startswith(".")]
+    assert (entry / "model.xml").is_file() and (entry / "model.bin").is_file()
+    converted = []
+    convert = runtime._saved_ir
+    monkeypatch.setattr(
+        runtime, "_saved_ir", lambda *a: converted.append(1) or convert(*a)
+    )
+    compile_trunk(trunk, (3, 64, 64), "32")
+    assert converted == []  # read from the cache
+    (entry / "model.xml").write_text("not a model")
+    crops = torch.randn(2, 3, 64, 64)
+    out = compile_trunk(trunk, (3, 64, 64), "32")(crops)
+    with torch.no_grad():
+        assert converted == [1] and torch.allclose(out, trunk(crops), atol=1e-4)
+    assert (entry / "model.xml").read_text() != "not a model"
+
+
+def test_the_key_follows_the_weights_and_the_input(trunk):
+    key = weights_key(trunk, (3, 64, 64), "1")
+    assert key == weights_key(trunk, (3, 64, 64), "1")
+    assert key != weights_key(trunk, (3, 96, 96), "1")
+    assert key != weights_key(trunk, (3, 64, 64), "2")
+    other = ResNetTrunk("resnet18")
+    assert key != weights_key(other, (3, 64, 64), "1")
+
+
+def test_use_runtime_switches_forward_and_keeps_the_weights(cache, trunk):
+    state = {k: v.clone() for k, v in trunk.state_dict().items()}
+    use_runtime([(trunk, (3, 64, 64))], "openvino", "32")
+    assert "forward" in trunk.__dict__
+    crops = torch.randn(2, 3, 64, 64)
+    out = trunk(crops)
+    use_runtime([(trunk, (3, 64, 64))], "torch", "32")
+    assert "forward" not in trunk.__dict__
+    with torch.no_grad():
+        assert torch.allclose(out, trunk(crops), atol=1e-4)
+    assert all(torch.equal(v, trunk.state_dict()[k]) for k, v in state.items())
+
+
+def test_runtime_names_and_the_default(monkeypatch):
+    with pytest.raises(InputError, match="runtime must be one of"):
+        check_runtime("tensorrt")
+    monkeypatch.setenv("HUMANSCENE_RUNTIME", "openvino")
+    assert default_runtime() == "openvino"
+    monkeypatch.setenv("HUMANSCENE_RUNTIME", "onnx")
+    with pytest.raises(InputError, match="runtime must be one of"):
+        default_runtime()
+    monkeypatch.delenv("HUMANSCENE_RUNTIME")
+    assert default_runtime() == "openvino"  # installed here
+    monkeypatch.setattr(runtime.importlib.util, "find_spec", lambda name: None)
+    assert default_runtime() == "torch"
+    with pytest.raises(InputError, match="pip install openvino"):
+        check_runtime("openvino")
+
+
+def test_bf16_runs_the_trunks_in_bf16_but_efficientnet(cache, trunk):
+    from humanscene.models.backbones import EfficientNetTrunk
+
+    lite = EfficientNetTrunk()
+    assert trunk_precision(lite, "bf16") == "32"
+    assert trunk_precision(trunk, "bf16") == "bf16"
+    assert trunk_precision(trunk, "32") == "32"
+    use_runtime([(trunk, (3, 64, 64)), (lite, (3, 64, 64))], "torch", "bf16")
+    assert "forward" in trunk.__dict__ and "forward" not in lite.__dict__
+    crops = torch.randn(2, 3, 64, 64)
+    with torch.no_grad():
+        out = trunk(crops)
+        use_runtime([(trunk, (3, 64, 64))], "torch", "32")
+        exact = trunk(crops)
+    assert out.dtype == torch.float32 and not torch.equal(out, exact)
+    assert (out - exact).abs().max() < 0.05 * exact.abs().max()
