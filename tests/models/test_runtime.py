@@ -37,6 +37,8 @@ def test_openvino_float32_matches_eager_at_any_batch(cache, trunk):
         out = compiled(crops.contiguous(memory_format=torch.channels_last))
         assert out.shape == expected.shape and out.dtype == torch.float32
         assert torch.allclose(out, expected, atol=1e-4, rtol=1e-4)
+    empty = compiled(torch.zeros(0, 3, 64, 64))  # a frame without objects
+    assert empty.shape == (0, *expected.shape[1:])
     bf16 = compile_trunk(trunk, (3, 64, 64), "bf16")(crops)
     assert (bf16 - expected).abs().max() < 0.05 * expected.abs().max()
 

@@ -78,8 +78,12 @@ class CompiledForward:
     def __init__(self, compiled) -> None:
         self.compiled = compiled
         self.request = compiled.create_infer_request()
+        shape = compiled.output(0).get_partial_shape()
+        self.features = tuple(d.get_length() for d in list(shape)[1:])
 
     def __call__(self, images: torch.Tensor) -> torch.Tensor:
+        if len(images) == 0:  # no crops (a frame without objects)
+            return torch.zeros(0, *self.features)
         array = np.ascontiguousarray(images.detach().float().cpu().numpy())
         self.request.infer([array], share_inputs=True)
         return torch.from_numpy(self.request.get_output_tensor(0).data.copy())

@@ -9,8 +9,8 @@ root position and each object's centre, yaw and size (log scale), minimising
   surface move to it (PROX's contact term, per segment); the segments the
   contact head predicts touching are pulled onto it however far (POSA's
   contact term on predicted contact),
-- objects' parts overlapping one another, whole boxes interpenetrating,
-  and objects' bottoms off the floor,
+- whole boxes interpenetrating (and, if weighted, objects' parts inside
+  one another's), and objects' bottoms off the floor,
 - disagreement with the image: each person's projected joints against where
   the network put them, each object's projected box against its 2D box,
 - the distance from the networks' output.
@@ -88,7 +88,10 @@ class RefineConfig:
     touch: float = 100.0
     """Weight per metre of the gap of the segments predicted touching (the
     contact head's), pulled onto the nearest surface however far."""
-    overlap: float = 100.0
+    overlap: float = 0.0
+    """Weight of the objects' parts inside one another's (off: with
+    ``box_overlap`` on, it changed no score on the test rooms and cost a
+    tenth of the refinement's time; docs/results.md)."""
     box_overlap: float = 5000.0
     """Weight of the whole boxes' interpenetration (their separating-axis
     depth plus ``box_margin``, squared): what the overlapping-pairs metric
