@@ -118,3 +118,15 @@ def test_bf16_runs_the_trunks_in_bf16_but_efficientnet(cache, trunk):
         exact = trunk(crops)
     assert out.dtype == torch.float32 and not torch.equal(out, exact)
     assert (out - exact).abs().max() < 0.05 * exact.abs().max()
+
+
+def test_a_read_only_cache_converts_in_memory(cache, trunk, monkeypatch):
+    def refuse(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(runtime.tempfile, "mkdtemp", refuse)
+    crops = torch.randn(2, 3, 64, 64)
+    out = compile_trunk(trunk, (3, 64, 64), "32")(crops)
+    with torch.no_grad():
+        assert torch.allclose(out, trunk(crops), atol=1e-4)
+    assert not cache.exists() or not any(cache.glob("*/model.xml"))

@@ -108,7 +108,10 @@ def _saved_ir(module: nn.Module, input_shape: tuple[int, ...], folder: Path):
         staging = Path(tempfile.mkdtemp(dir=folder.parent, prefix=".partial-"))
         ov.save_model(model, staging / "model.xml", compress_to_fp16=False)
         os.replace(staging, folder)
+        staging = None
     except (OSError, RuntimeError):  # read-only, full, or another process won
+        pass
+    finally:  # also on Ctrl-C
         if staging is not None:
             shutil.rmtree(staging, ignore_errors=True)
     path = folder / "model.xml"

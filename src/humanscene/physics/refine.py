@@ -76,7 +76,7 @@ class RefineConfig:
     snap_depth: float = 0.002
     snap_reach: float = 0.1
     """... where that is at most this far, metres."""
-    body_vertices: int = 500
+    body_vertices: int = 250
     """Spread body vertices in the penetration term (plus contact vertices)."""
     contact_sigma: float = 0.05
     """Reach of the robust contact term, metres."""
