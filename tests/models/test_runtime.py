@@ -130,3 +130,35 @@ def test_a_read_only_cache_converts_in_memory(cache, trunk, monkeypatch):
     with torch.no_grad():
         assert torch.allclose(out, trunk(crops), atol=1e-4)
     assert not cache.exists() or not any(cache.glob("*/model.xml"))
+
+
+SIGNAL_AFTER_RELEASE = """
+import gc, os, signal, threading
+from humanscene.models.backbones import ResNetTrunk
+from humanscene.models.runtime import compile_trunk
+held = [compile_trunk(ResNetTrunk("resnet18").eval(), (3, 32, 32), "32")]
+def release():
+    held.clear()
+    gc.collect()
+thread = threading.Thread(target=release)
+thread.start()
+thread.join()
+got = []
+signal.signal(signal.SIGTERM, lambda number, frame: got.append(number))
+os.kill(os.getpid(), signal.SIGTERM)
+print("handled", got)
+"""
+
+
+def test_a_signal_after_a_compiled_trunk_is_released_elsewhere(cache):
+    """OpenVINO's CPU plugin, released from another thread, used to leave the
+    main thread an unmapped signal stack: the next signal crashed."""
+    import subprocess
+    import sys
+
+    run = subprocess.run(
+        [sys.executable, "-c", SIGNAL_AFTER_RELEASE],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "handled [15]" in run.stdout

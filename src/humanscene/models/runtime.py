@@ -89,6 +89,22 @@ class CompiledForward:
         return torch.from_numpy(self.request.get_output_tensor(0).data.copy())
 
 
+_CORE = []
+
+
+def _core():
+    """One OpenVINO Core for the process, never released. Its CPU plugin, on
+    CPUs with AMX, gives the thread that loads it an alternate signal stack;
+    released from another thread (a garbage collection), it unmapped that
+    stack but left it the main thread's, and the next signal (Ctrl-C,
+    SIGTERM) crashed the process."""
+    if not _CORE:
+        import openvino as ov
+
+        _CORE.append(ov.Core())
+    return _CORE[0]
+
+
 def _saved_ir(module: nn.Module, input_shape: tuple[int, ...], folder: Path):
     """The trunk converted to OpenVINO's IR and saved as ``folder/model.xml``
     (written to a temporary folder first, so a crash leaves no half IR); the
@@ -134,7 +150,7 @@ def compile_trunk(
         "INFERENCE_NUM_THREADS": torch.get_num_threads(),
         "PERFORMANCE_HINT": "LATENCY",
     }
-    core = ov.Core()
+    core = _core()
     path = folder / "model.xml"
     if path.is_file():
         try:
