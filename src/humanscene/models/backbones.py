@@ -129,8 +129,9 @@ class EfficientNetTrunk(nn.Module):
     them into the weights' own scaling, ``(x - 127) / 128`` of 0-255 pixels.
     The stem and the first ``LITE_FROZEN_BLOCKS`` stages keep their ImageNet
     weights and statistics (a common fine-tuning choice; it also halves the
-    backward pass). It runs in float32 even under autocast: its depthwise
-    convolutions are faster so on CPUs (docs/results.md).
+    backward pass). It runs in float32 even under autocast and on a compiled
+    runtime (``runs_float32``): its depthwise convolutions gain little in
+    bf16 on CPUs and cost accuracy (docs/results.md "Runtimes and precision").
     """
 
     out_channels = 1280
