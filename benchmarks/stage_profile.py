@@ -24,6 +24,7 @@ from torch.profiler import ProfilerActivity, profile, record_function
 import humanscene.infer as infer
 from humanscene.bench import bench_frame, reconstructor_for
 from humanscene.body import load_body_model
+from humanscene.models.runtime import RUNTIMES
 
 # functions the Reconstructor calls by their names in humanscene.infer
 FUNCTIONS = {
@@ -75,7 +76,7 @@ def main() -> None:
     parser.add_argument("--config", choices=["shipped", "paper"], default="shipped")
     parser.add_argument("--frames", type=int, default=10)
     parser.add_argument("--no-refine", action="store_true")
-    parser.add_argument("--runtime", choices=["torch", "openvino"], default=None)
+    parser.add_argument("--runtime", choices=RUNTIMES, default=None)
     args = parser.parse_args()
     for name, label in FUNCTIONS.items():
         setattr(infer, name, labelled(getattr(infer, name), label))

@@ -63,7 +63,7 @@ from humanscene.models.layout_net import (
 )
 from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
-from humanscene.models.runtime import check_runtime, default_runtime, use_runtime
+from humanscene.models.runtime import default_runtime, use_runtime
 from humanscene.physics.keypoint_fit import fit_to_keypoints
 from humanscene.physics.refine import RefineConfig, refine_scene
 from humanscene.physics.terms import PartLayout
@@ -164,7 +164,7 @@ class Reconstructor:
         self.precision = precision
         self.layout_net = None if layout_net is None else layout_net.eval()
         self.refine = refine
-        self.runtime = check_runtime(runtime or default_runtime())
+        self.runtime = runtime or default_runtime()  # checked by use_runtime
         trunks = self.object_net.trunk_inputs() + self.human_net.trunk_inputs()
         if self.layout_net is not None:
             trunks += self.layout_net.trunk_inputs()

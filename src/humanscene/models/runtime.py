@@ -65,8 +65,8 @@ def weights_key(module: nn.Module, input_shape: tuple[int, ...], version: str) -
     shape after the batch and the converter's version."""
     digest = hashlib.sha256(f"{input_shape}|{version}".encode())
     for name, tensor in module.state_dict().items():
+        digest.update(f"{name}{tuple(tensor.shape)}{tensor.dtype}".encode())
         value = tensor.detach().cpu().contiguous().reshape(-1)
-        digest.update(f"{name}{tuple(value.shape)}{value.dtype}".encode())
         digest.update(value.view(torch.uint8).numpy().tobytes())
     return digest.hexdigest()[:24]
 

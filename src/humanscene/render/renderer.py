@@ -13,6 +13,7 @@ lands in pixel ``(floor(v), floor(u))``.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import moderngl
@@ -303,13 +304,7 @@ class Renderer:
             amodal: instance ids to also draw alone (``RenderOutput.amodal``),
                 or a function of the instance map (H, W) that picks them.
         """
-        self._check_view(view)
-        light = light or Light()
-        uploaded = [self._upload(mesh) for mesh in meshes]
-        try:
-            self._set_view(view, light)
-            self.fbo.use()
-            self.ctx.enable(self._depth_test)
+        with self._prepared(meshes, view, light or Light()) as uploaded:
             self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
             for mesh, vao in zip(meshes, uploaded, strict=True):
                 self._draw(mesh, vao)
@@ -320,9 +315,6 @@ class Renderer:
             if amodal is not None:
                 ids = list(amodal(instance) if callable(amodal) else amodal)
                 masks = self._alone(meshes, uploaded, ids)
-        finally:
-            for vao in uploaded:
-                vao.release()
         return RenderOutput(color, depth, instance, masks)
 
     def silhouettes(
@@ -330,23 +322,27 @@ class Renderer:
     ) -> np.ndarray:
         """(K, H, W) bool: the pixels of each instance in ``ids`` drawn alone
         (what ``render(..., amodal=ids)`` gives, without the whole picture)."""
-        self._check_view(view)
-        uploaded = [self._upload(mesh) for mesh in meshes]
-        try:
-            self._set_view(view, Light())
-            self.fbo.use()
-            self.ctx.enable(self._depth_test)
+        with self._prepared(meshes, view, Light()) as uploaded:
             return self._alone(meshes, uploaded, list(ids))
-        finally:
-            for vao in uploaded:
-                vao.release()
 
-    def _check_view(self, view: View) -> None:
+    @contextmanager
+    def _prepared(self, meshes: Sequence[RenderMesh], view: View, light: Light):
+        """The meshes uploaded (released after), the view and light set, the
+        framebuffer bound with depth testing."""
         if (view.width, view.height) != (self.width, self.height):
             raise ValueError(
                 f"view is {view.width}x{view.height}, "
                 f"renderer {self.width}x{self.height}"
             )
+        uploaded = [self._upload(mesh) for mesh in meshes]
+        try:
+            self._set_view(view, light)
+            self.fbo.use()
+            self.ctx.enable(self._depth_test)
+            yield uploaded
+        finally:
+            for vao in uploaded:
+                vao.release()
 
     def _alone(self, meshes, uploaded, ids: list[int]) -> np.ndarray:
         masks = np.zeros((len(ids), self.height, self.width), dtype=bool)
