@@ -33,7 +33,7 @@ FUNCTIONS = {
     "object_net_inputs": "object crops and masks",
     "camera_frame_body": "body model",
     "decode_boxes": "box decoding",
-    "furnished": "template meshes",
+    "furnished": "template furniture",
     "refine_scene": "refinement",
     "Scene": "Scene building",
 }

@@ -28,7 +28,37 @@ def test_a_tiny_bench_times_both_configurations():
         assert row["ratio"] == pytest.approx(row["median_s"] / reference)
         assert row["first_frame_s"] > 0 and row["load_s"] > 0
         assert set(row["stages"]) == {"blazepose", "human", "keypoint_fit",
-                                      "consistency", "objects", "refine"}  # fmt: skip
+                                      "consistency", "objects", "refine",
+                                      "furniture"}  # fmt: skip
+
+
+def test_the_reference_is_timed_between_the_frames():
+    """A pass of the reference before each round of frames: a machine that
+    slows down midway slows both."""
+    from humanscene.bench import interleaved
+
+    order = []
+
+    class Timed:
+        def __init__(self, name, seconds):
+            self.name, self.seconds = name, seconds
+
+        def __call__(self, *frame):
+            order.append(self.name)
+            return type("S", (), {"meta": {"seconds": {"total": self.seconds,
+                                                       "x": 0.5}}})  # fmt: skip
+
+    def reference():
+        order.append("ref")
+        return 0.1 * (1 + len(order) // 3)
+
+    out = interleaved({"a": Timed("a", 0.3), "b": Timed("b", 0.2)}, reference,
+                      (None,), frames=3, warmup=1)  # fmt: skip
+    assert order == ["ref", "a", "b"] * 4
+    assert out["reference"]["median_s"] == pytest.approx(0.3)
+    assert out["a"]["ratio"] == pytest.approx(1.0)
+    assert out["b"]["median_s"] == 0.2 and out["b"]["stages"] == {"x": 0.5}
+    assert out["a"]["first_frame_s"] == 0.3
 
 
 @pytest.mark.slow

@@ -441,3 +441,49 @@ def test_the_openvino_runtime_gives_the_eager_scene(
         assert torch.allclose(a.transl, b.transl, atol=1e-3)
         assert torch.allclose(a.pose, b.pose, atol=1e-3)
     assert all(torch.equal(v, nets[1].state_dict()[k]) for k, v in state.items())
+
+
+def test_int8_calibrates_every_trunk_on_synthetic_frames_once(
+    reconstructor, frame, tmp_path, monkeypatch
+):
+    """--precision int8: each trunk quantized from its inputs on the
+    calibration frames (LayoutNet's too), cached; a second Reconstructor
+    reads the cache and calibrates nothing."""
+    pytest.importorskip("nncf")
+    import functools
+
+    from humanscene.infer import Reconstructor
+    from humanscene.models.layout_net import LayoutNet
+    from humanscene.synth.calibration import calibration_frames
+
+    monkeypatch.setenv("HUMANSCENE_CACHE", str(tmp_path))
+    image, truth = frame
+    detections = Detections.from_scene(truth)
+    nets = reconstructor.object_net, reconstructor.human_net, reconstructor.body
+    torch.manual_seed(0)
+    layout = LayoutNet(backbone="resnet18", hidden=32)
+    made = []
+
+    def frames(body):
+        made.append(body)
+        return calibration_frames(body, rooms=1, frames_per_room=2)
+
+    try:
+        eager = Reconstructor(*nets, "32", runtime="torch")(
+            image, detections, truth.camera
+        )
+        scene = Reconstructor(
+            *nets, "int8", layout, runtime="openvino", calibration=frames
+        )(image, detections, truth.camera)
+        assert made == [nets[2]]
+        assert len(list((tmp_path / "openvino").glob("*-int8/model.xml"))) == 5
+        never = functools.partial(pytest.fail, "calibrated again")
+        Reconstructor(*nets, "int8", layout, runtime="openvino", calibration=never)
+        with pytest.raises(InputError, match="openvino only"):
+            Reconstructor(*nets, "int8", runtime="torch")
+    finally:  # the shared networks back as the fixture made them
+        Reconstructor(*nets, reconstructor.precision, runtime="torch")
+    assert len(scene.objects) == len(eager.objects) > 0
+    for a, b in zip(scene.objects, eager.objects, strict=True):
+        assert not torch.equal(a.box.size, b.box.size)  # quantized
+        assert torch.allclose(a.box.size, b.box.size, atol=0.1)

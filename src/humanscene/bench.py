@@ -10,8 +10,9 @@ Reconstructor records in ``Scene.meta["seconds"]``: ``blazepose`` (BlazePose
 in the person's box), ``human`` (crop, HumanNet, body model),
 ``keypoint_fit`` (the body onto BlazePose's torso keypoints, unless the
 refinement is off), ``consistency`` (the body rendered against BlazePose's
-view), ``objects`` (crops, ObjectNet, box decoding, template meshes),
-``refine`` (the joint refinement, unless turned off) and ``total``.
+view), ``objects`` (crops, ObjectNet, box decoding), ``refine`` (the
+joint refinement, unless turned off), ``furniture`` (each final box's
+template piece) and ``total``.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from humanscene.models.human_net import build_human_net
 from humanscene.models.object_net import build_object_net
 from humanscene.physics.refine import RefineConfig
 from humanscene.scene import Camera
+from humanscene.synth.calibration import calibration_frames
 
 CONFIGURATIONS = ("paper", "shipped")
 
@@ -71,7 +73,7 @@ def reconstructor_for(
     if name == "shipped":
         return Reconstructor(
             load_object_net(), load_human_net(), body, precision, refine=settings,
-            runtime=runtime,
+            runtime=runtime, calibration=calibration_frames,
         )  # fmt: skip
     object_config = apply_preset(ObjectNetConfig(mask=True), name)
     human_config = apply_preset(HumanNetConfig(), name)
@@ -82,24 +84,65 @@ def reconstructor_for(
         precision,
         refine=settings,
         runtime=runtime,
+        calibration=calibration_frames,
     )
 
 
-def reference_seconds(frames: int, warmup: int, precision: str) -> float:
+class Reference:
     """The machine's speed in the same run: torchvision's ResNet-34 on 8 crops
-    of 256 px, channels-last, eager, under bf16 autocast for ``"bf16"``;
-    the median seconds per pass."""
-    net = resnet34().eval().to(memory_format=torch.channels_last)
-    crops = torch.randn(8, 3, 256, 256).to(memory_format=torch.channels_last)
-    autocast = torch.autocast("cpu", torch.bfloat16, enabled=precision == "bf16")
-    times = []
-    with torch.no_grad(), autocast:
-        for i in range(warmup + frames):
+    of 256 px, channels-last, eager, under bf16 autocast (but for ``"32"``);
+    a call times one pass (seconds)."""
+
+    def __init__(self, precision: str) -> None:
+        self.net = resnet34().eval().to(memory_format=torch.channels_last)
+        self.crops = torch.randn(8, 3, 256, 256).to(memory_format=torch.channels_last)
+        self.bf16 = precision != "32"
+
+    @torch.no_grad()
+    def __call__(self) -> float:
+        with torch.autocast("cpu", torch.bfloat16, enabled=self.bf16):
             start = time.perf_counter()
-            net(crops)
+            self.net(self.crops)
+            return time.perf_counter() - start
+
+
+def interleaved(
+    reconstructors: dict[str, Reconstructor],
+    reference: Reference,
+    frame: tuple,
+    frames: int,
+    warmup: int,
+) -> dict:
+    """Each reconstructor on ``frame`` (image, detections, camera), a pass of
+    the reference before each round, so that all share the machine's moment
+    (shared machines change speed within a minute): ``{"reference":
+    {"median_s"}, name: {"median_s", "p90_s", "ratio", "first_frame_s",
+    "stages"}}``; ``first_frame_s`` is each one's first frame."""
+    times: list[float] = []
+    seconds: dict[str, dict[str, list[float]]] = {n: {} for n in reconstructors}
+    first: dict[str, float] = {}
+    for i in range(warmup + frames):
+        passed = reference()
+        if i >= warmup:
+            times.append(passed)
+        for name, reconstructor in reconstructors.items():
+            stages = reconstructor(*frame).meta["seconds"]
+            first.setdefault(name, stages["total"])
             if i >= warmup:
-                times.append(time.perf_counter() - start)
-    return statistics.median(times)
+                for stage, value in stages.items():
+                    seconds[name].setdefault(stage, []).append(value)
+    median = statistics.median(times)
+    out: dict = {"reference": {"median_s": median}}
+    for name, stages in seconds.items():
+        total = stages.pop("total")
+        out[name] = {
+            "median_s": statistics.median(total),
+            "p90_s": float(np.percentile(total, 90)),
+            "ratio": statistics.median(total) / median,
+            "first_frame_s": first[name],
+            "stages": {k: statistics.median(v) for k, v in stages.items()},
+        }
+    return out
 
 
 def run_bench(
@@ -111,36 +154,25 @@ def run_bench(
     refine: bool = True,
     runtime: str | None = None,
 ) -> dict:
-    """``{"reference": {"median_s"}, "runtime", config: {"median_s", "p90_s", "ratio",
-    "first_frame_s", "stages": {stage: median_s}}}``: ``ratio`` is the median
-    over the reference's (:func:`reference_seconds`, timed in the same run);
+    """``{"reference": {"median_s"}, "runtime", config: {"median_s", "p90_s",
+    "ratio", "load_s", "first_frame_s", "stages": {stage: median_s}}}``:
+    the configurations' frames and the reference's passes interleaved
+    (:func:`interleaved`); ``ratio`` is a median over the reference's;
     ``load_s`` building the Reconstructor (the networks made and their
-    trunks compiled, the runtime's converted trunks read from the cache),
-    ``first_frame_s`` the first frame after it (start-up)."""
+    trunks compiled, the runtime's converted trunks read from the cache;
+    int8's calibration on the first launch), ``first_frame_s`` the first
+    frame after it (start-up)."""
     body = load_body_model("anny")
-    image, detections, camera = bench_frame(width, height)
-    reference = reference_seconds(frames, warmup, precision)
-    out: dict = {"reference": {"median_s": reference}}
+    reconstructors, load = {}, {}
     for name in CONFIGURATIONS:
         start = time.perf_counter()
-        reconstructor = reconstructor_for(name, precision, body, refine, runtime)
-        load = time.perf_counter() - start
-        out["runtime"] = reconstructor.runtime
-        seconds: dict[str, list[float]] = {}
-        first = None
-        for i in range(warmup + frames):
-            scene = reconstructor(image, detections, camera)
-            first = scene.meta["seconds"]["total"] if first is None else first
-            if i >= warmup:
-                for stage, value in scene.meta["seconds"].items():
-                    seconds.setdefault(stage, []).append(value)
-        total = seconds.pop("total")
-        out[name] = {
-            "median_s": statistics.median(total),
-            "p90_s": float(np.percentile(total, 90)),
-            "ratio": statistics.median(total) / reference,
-            "load_s": load,
-            "first_frame_s": first,
-            "stages": {k: statistics.median(v) for k, v in seconds.items()},
-        }
+        reconstructors[name] = reconstructor_for(name, precision, body, refine, runtime)
+        load[name] = time.perf_counter() - start
+    out = interleaved(
+        reconstructors, Reference(precision), bench_frame(width, height), frames,
+        warmup,
+    )  # fmt: skip
+    out["runtime"] = reconstructors[CONFIGURATIONS[0]].runtime
+    for name in CONFIGURATIONS:
+        out[name]["load_s"] = load[name]
     return out

@@ -264,12 +264,15 @@ def run_reconstruct_command(args: argparse.Namespace) -> int:
     detections = args.detections
     if image is not None and detections is not None:  # its errors before loading
         detections = Detections.load(detections, *image.shape[1::-1])
+    from humanscene.synth.calibration import calibration_frames
+
     reconstructor = Reconstructor.from_checkpoint(
         args.object_ckpt,
         args.human_ckpt,
         args.precision,
         refine=args.refine,
         runtime=args.runtime,
+        calibration=calibration_frames,
     )
     if many:
         return _reconstruct_many(args, reconstructor, camera, intrinsics)
@@ -440,6 +443,13 @@ def run_pack_command(args: argparse.Namespace) -> int:
     return 0
 
 
+PRECISION_HELP = (
+    "bf16: the image trunks in bfloat16, the rest float32 (default); 32: all "
+    "float32; int8: the trunks quantized (openvino; calibrated once on "
+    "synthetic rooms, then cached)"
+)
+
+
 def _inference_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--refine", action=argparse.BooleanOptionalAction, default=True,
@@ -551,7 +561,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     evaluate.add_argument("--object-ckpt", help="scene: ObjectNet (default: shipped)")
     evaluate.add_argument("--human-ckpt", help="scene: HumanNet (default: shipped)")
-    evaluate.add_argument("--precision", choices=["bf16", "32"], default="bf16")
+    evaluate.add_argument(
+        "--precision", choices=["bf16", "32", "int8"], default="bf16",
+        help=PRECISION_HELP,
+    )  # fmt: skip
     evaluate.add_argument(
         "--masks", choices=["true", "box"], default="true",
         help="scene|object: the objects' true occlusion masks, or their filled "
@@ -598,7 +611,10 @@ def build_parser() -> argparse.ArgumentParser:
     reconstruct.add_argument(
         "--human-ckpt", help="RUN/humannet.pt (default: shipped weights)"
     )
-    reconstruct.add_argument("--precision", choices=["bf16", "32"], default="bf16")
+    reconstruct.add_argument(
+        "--precision", choices=["bf16", "32", "int8"], default="bf16",
+        help=PRECISION_HELP,
+    )  # fmt: skip
     _inference_flags(reconstruct)
     reconstruct.set_defaults(handler=run_reconstruct_command)
 
@@ -617,7 +633,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--frames", type=int, default=4, help="frames in the room")
     demo.add_argument("--object-ckpt", help="default: shipped weights")
     demo.add_argument("--human-ckpt", help="default: shipped weights")
-    demo.add_argument("--precision", choices=["bf16", "32"], default="bf16")
+    demo.add_argument(
+        "--precision", choices=["bf16", "32", "int8"], default="bf16",
+        help=PRECISION_HELP,
+    )  # fmt: skip
     _inference_flags(demo)
     demo.set_defaults(handler=run_demo_command)
 
@@ -652,7 +671,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--frames", type=int, default=20, help="timed frames")
     bench.add_argument("--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT")
-    bench.add_argument("--precision", choices=["bf16", "32"], default="bf16")
+    bench.add_argument(
+        "--precision", choices=["bf16", "32", "int8"], default="bf16",
+        help=PRECISION_HELP,
+    )  # fmt: skip
     _inference_flags(bench)
     bench.add_argument("--json", action="store_true", help="one JSON object")
     bench.set_defaults(handler=run_bench_command)

@@ -25,6 +25,7 @@ from humanscene.metrics.evaluator import Evaluator
 from humanscene.metrics.report import demo_markdown
 from humanscene.render import Renderer
 from humanscene.scene import Scene
+from humanscene.synth.calibration import calibration_frames
 from humanscene.synth.generate import SynthConfig, generate_room
 
 DEMO_SEED = 20261213  # no training set is made with it: the room is unseen
@@ -55,7 +56,12 @@ def run_demo(
     write ``out/metrics.json`` and ``out/metrics.md``. Returns the table."""
     out = Path(out)
     reconstructor = Reconstructor.from_checkpoint(
-        object_ckpt, human_ckpt, precision, refine=refine, runtime=runtime
+        object_ckpt,
+        human_ckpt,
+        precision,
+        refine=refine,
+        runtime=runtime,
+        calibration=calibration_frames,
     )
     body = reconstructor.body
     config = SynthConfig(rooms=1, frames_per_room=frames, seed=seed)

@@ -67,6 +67,7 @@ from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
 from humanscene.render.views import comparison_row
 from humanscene.scene import Camera
+from humanscene.synth.calibration import calibration_frames
 
 SHEET_FRAMES = 6  # rows of the qualitative sheet
 
@@ -305,7 +306,12 @@ def run_eval(
         raise InputError(f"{data}: no such dataset folder")
     out = check_writable(out)
     reconstructor = Reconstructor.from_checkpoint(
-        object_ckpt, human_ckpt, precision, refine=refine, runtime=runtime
+        object_ckpt,
+        human_ckpt,
+        precision,
+        refine=refine,
+        runtime=runtime,
+        calibration=calibration_frames,
     )
     frames = dataset_frames(data, split, reconstructor.body)
     count = len(frames) if limit is None else min(limit, len(frames))

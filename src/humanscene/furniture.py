@@ -12,6 +12,7 @@ Sizes come from ``constants.SIZE_PRIORS``.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -378,6 +379,13 @@ def make_furniture(category: str, rng: np.random.Generator) -> Furniture:
     return piece
 
 
+@functools.cache
+def _template_piece(category: str, seed: int) -> Furniture:
+    """The category's template piece at its drawn size (made once per process;
+    callers copy what they keep)."""
+    return make_furniture(category, np.random.default_rng(seed))
+
+
 def template_furniture(category: str, size, seed: int = 0) -> Furniture:
     """The category's template piece stretched to fill a box of ``size`` (the
     mesh a reconstruction gives a predicted box). Unknown categories get a
@@ -385,7 +393,7 @@ def template_furniture(category: str, size, seed: int = 0) -> Furniture:
     size = np.asarray(size, float)
     if category not in MAKERS:
         return Furniture(category, size, [Part("box", np.zeros(3), size)])
-    piece = make_furniture(category, np.random.default_rng(seed))
+    piece = _template_piece(category, seed)
     factor = size / piece.size
     return Furniture(
         category,
@@ -398,5 +406,5 @@ def template_furniture(category: str, size, seed: int = 0) -> Furniture:
             Surface(s.kind, s.center * factor, s.size * factor[:2])
             for s in piece.surfaces
         ],
-        piece.colors,
+        {k: list(v) for k, v in piece.colors.items()},
     )

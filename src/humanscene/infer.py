@@ -9,9 +9,10 @@ keypoint fit; the floor under its lowest vertex; focal length from the
 image size, docs/spec.md §7), or without
 people LayoutNet's from the whole image where one is loaded (docs/spec.md
 §12), else level at 1.5 m. LayoutNet also gives the room's layout box.
-ObjectNet then turns every object crop (one batch) into a world box, and each
-box gets its category's template mesh stretched to fill it (parametric
-parts, kept in ``SceneObject.params``). Each person's consistency with
+ObjectNet then turns every object crop (one batch) into a world box; once
+the boxes are final, each gets its category's template piece stretched to
+fill it (parametric parts, kept in ``SceneObject.params``; the refinement
+reads the same parts as fractions of the box). Each person's consistency with
 BlazePose (projected joints against its keypoints, the rendered body against
 its mask) goes into ``meta["consistency"]``. With ``refine`` (the default
 of ``from_checkpoint``) each person is first turned and moved onto
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -63,7 +65,7 @@ from humanscene.models.layout_net import (
 )
 from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
-from humanscene.models.runtime import default_runtime, use_runtime
+from humanscene.models.runtime import PRECISIONS, default_runtime, use_runtime
 from humanscene.physics.keypoint_fit import fit_to_keypoints
 from humanscene.physics.refine import RefineConfig, refine_scene
 from humanscene.physics.terms import PartLayout
@@ -125,6 +127,41 @@ def touching(humans: list[Human]) -> Tensor | None:
     )
 
 
+class TrunkSamples:
+    """The image trunks' calibration inputs, recorded once (on the first
+    call) by reconstructing the calibration frames without the refinement,
+    their camera's pose withheld so that LayoutNet's trunk runs too; a
+    trunk's batches as float32 arrays."""
+
+    def __init__(self, reconstructor, trunks: list[torch.nn.Module], frames) -> None:
+        self.reconstructor, self.trunks, self.frames = reconstructor, trunks, frames
+        self.batches: dict[int, list[np.ndarray]] | None = None
+
+    def __call__(self, module: torch.nn.Module) -> list[np.ndarray]:
+        if self.batches is None:
+            self.batches = {id(m): [] for m in self.trunks}
+            if self.frames is not None:
+                self._record()
+        return self.batches.get(id(module), [])
+
+    def _record(self) -> None:
+        def keep(module, args):
+            if len(args[0]):
+                batch = args[0].detach().float().contiguous().numpy().copy()
+                self.batches[id(module)].append(batch)
+
+        hooks = [m.register_forward_pre_hook(keep) for m in self.trunks]
+        reconstructor = self.reconstructor
+        refine, reconstructor.refine = reconstructor.refine, None
+        try:
+            for image, detections, camera in self.frames(reconstructor.body):
+                reconstructor(image, detections, intrinsics=camera.K)
+        finally:
+            reconstructor.refine = refine
+            for hook in hooks:
+                hook.remove()
+
+
 class Reconstructor:
     """ObjectNet + HumanNet + body model, ready for frames.
 
@@ -133,7 +170,8 @@ class Reconstructor:
             ``load_human_net``).
         body: the body model HumanNet was trained with.
         precision: ``"bf16"`` (the image trunks in bfloat16, but
-            EfficientNet-Lite0; the rest in float32) or ``"32"``.
+            EfficientNet-Lite0; the rest in float32), ``"32"``, or
+            ``"int8"`` (OpenVINO: the trunks quantized, the rest float32).
         layout_net: optional LayoutNet (``load_layout_net``): without a camera
             pose, it gives the pose and the room's layout box.
         refine: the joint refinement's settings (:mod:`humanscene.physics.refine`),
@@ -143,6 +181,10 @@ class Reconstructor:
             where it is installed) or ``"torch"``. The networks' trunks are
             switched in place: networks shared by two Reconstructors run as
             the one made last sets them.
+        calibration: for ``"int8"``, a callable of the body model giving
+            calibration frames, (image, detections, camera) each
+            (:func:`humanscene.synth.calibration.calibration_frames`); called
+            only when a trunk's quantized IR is not cached yet.
     """
 
     def __init__(
@@ -154,9 +196,12 @@ class Reconstructor:
         layout_net: LayoutNet | None = None,
         refine: RefineConfig | None = None,
         runtime: str | None = None,
+        calibration: Callable[[BodyModel], list] | None = None,
     ) -> None:
-        if precision not in ("bf16", "32"):
-            raise InputError(f"precision must be 'bf16' or '32'; got {precision!r}")
+        if precision not in PRECISIONS:
+            raise InputError(
+                f"precision must be one of {PRECISIONS}; got {precision!r}"
+            )
         channels_last = torch.channels_last
         self.object_net = object_net.eval().to(memory_format=channels_last)
         self.human_net = human_net.eval().to(memory_format=channels_last)
@@ -168,9 +213,12 @@ class Reconstructor:
         trunks = self.object_net.trunk_inputs() + self.human_net.trunk_inputs()
         if self.layout_net is not None:
             trunks += self.layout_net.trunk_inputs()
-        use_runtime(trunks, self.runtime, precision)
         self._pose_finder = None
         self._renderer = None
+        samples = None
+        if precision == "int8":
+            samples = TrunkSamples(self, [m for m, _ in trunks], calibration)
+        use_runtime(trunks, self.runtime, precision, samples)
 
     @classmethod
     def from_checkpoint(
@@ -181,18 +229,20 @@ class Reconstructor:
         layout_ckpt: str | Path | None = None,
         refine: bool = True,
         runtime: str | None = None,
+        calibration: Callable[[BodyModel], list] | None = None,
     ) -> Reconstructor:
         """A Reconstructor from ``objectnet.pt`` and ``humannet.pt`` files (or
         packed ``.safetensors``); the shipped weights where one is None. The
         LayoutNet of ``layout_ckpt``, else the shipped one where there is one;
-        the joint refinement with its default settings unless ``refine`` is False."""
+        the joint refinement with its default settings unless ``refine`` is
+        False; ``calibration`` as for the class."""
         human = load_human_net(human_ckpt)
         layout = None
         if layout_ckpt is not None or LAYOUT_WEIGHTS.is_file():
             layout = load_layout_net(layout_ckpt)
         return cls(load_object_net(object_ckpt), human, body_model_for(human.config),
                    precision, layout, RefineConfig() if refine else None,
-                   runtime)  # fmt: skip
+                   runtime, calibration)  # fmt: skip
 
     def pose_finder(self):
         """BlazePose, loaded on first use (None where mediapipe is missing and
@@ -352,20 +402,25 @@ class Reconstructor:
                 f"assumed: level, {DEFAULT_CAMERA_HEIGHT} m above the floor"
             )
         out_camera = Camera(K, width, height, world_from_camera)
-        scene_objects = []
+        boxes = Box3D.stack([])
         if objects:
             t0 = time.perf_counter()
             person_masks = [None if found is None else found.mask for found in seen]
-            scene_objects = self._objects(
+            boxes = self._objects(
                 images, objects, boxes2d, people, person_masks, K, world_from_camera
             )
             stages["objects"] = time.perf_counter() - t0
-        if self.refine is not None and (humans or scene_objects):
+        if self.refine is not None and (humans or objects):
             t0 = time.perf_counter()
-            humans, scene_objects, people_cam = self._refined(
-                humans, scene_objects, people_cam, out_camera, meta
+            humans, boxes, people_cam = self._refined(
+                humans, objects, boxes, people_cam, out_camera, meta
             )
             stages["refine"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        scene_objects = [
+            furnished(o.category, boxes[k], o.box2d) for k, o in enumerate(objects)
+        ]
+        stages["furniture"] = time.perf_counter() - t0
         if people:
             t0 = time.perf_counter()
             meta["consistency"] = self._consistency(
@@ -493,19 +548,18 @@ class Reconstructor:
         pred = self.object_net(
             crops, occlusion, boxes2d, categories, frames, intrinsics, poses
         )
-        boxes = decode_boxes(pred.float(), boxes2d, categories, intrinsics, poses)
-        return [furnished(o.category, boxes[k], o.box2d) for k, o in enumerate(objects)]
+        return decode_boxes(pred.float(), boxes2d, categories, intrinsics, poses)
 
-    def _refined(self, humans, scene_objects, people_cam, camera: Camera, meta: dict):
-        """The people, objects and camera-frame bodies after the joint
-        refinement; its terms before and after go into ``meta["refine"]``."""
+    def _refined(self, humans, objects, boxes, people_cam, camera: Camera, meta: dict):
+        """The people, the objects' boxes and the camera-frame bodies after
+        the joint refinement (the objects as their templates' parts); its
+        terms before and after go into ``meta["refine"]``."""
         if people_cam is None:
             vertices = torch.zeros(0, int(self.body.faces.max()) + 1, 3)
             joints = torch.zeros(0, 1, 3)
         else:
             vertices, joints = people_cam
         count = len(humans)
-        boxes = Box3D.stack([o.box for o in scene_objects])
         try:
             segments = self.body.segments
         except InputError:  # SMPL-X without PROX's segment files: no contact term
@@ -514,8 +568,9 @@ class Reconstructor:
             camera.to_world(vertices.reshape(-1, 3)).view(vertices.shape),
             camera.to_world(joints.reshape(-1, 3)).view(joints.shape),
             torch.stack([h.box2d for h in humans]) if count else torch.zeros(0, 4),
-            segments, boxes, PartLayout.from_objects(scene_objects),
-            torch.stack([o.box2d for o in scene_objects]) if scene_objects
+            segments, boxes,
+            PartLayout.from_templates([o.category for o in objects]),
+            torch.stack([o.box2d for o in objects]) if objects
             else torch.zeros(0, 4),
             camera.K, camera.world_from_camera, (camera.width, camera.height),
             self.refine, touching(humans),
@@ -530,8 +585,4 @@ class Reconstructor:
         if people_cam is not None:
             offset = result.translation @ camera.world_from_camera[:3, :3].float()
             people_cam = (vertices + offset[:, None], joints + offset[:, None])
-        scene_objects = [
-            furnished(o.category, result.objects[k], o.box2d)
-            for k, o in enumerate(scene_objects)
-        ]
-        return humans, scene_objects, people_cam
+        return humans, result.objects, people_cam

@@ -109,6 +109,7 @@ def test_bf16_runs_the_trunks_in_bf16_but_efficientnet(cache, trunk):
     assert trunk_precision(lite, "bf16") == "32"
     assert trunk_precision(trunk, "bf16") == "bf16"
     assert trunk_precision(trunk, "32") == "32"
+    assert trunk_precision(lite, "int8") == "int8"
     use_runtime([(trunk, (3, 64, 64)), (lite, (3, 64, 64))], "torch", "bf16")
     assert "forward" in trunk.__dict__ and "forward" not in lite.__dict__
     crops = torch.randn(2, 3, 64, 64)
@@ -118,6 +119,43 @@ def test_bf16_runs_the_trunks_in_bf16_but_efficientnet(cache, trunk):
         exact = trunk(crops)
     assert out.dtype == torch.float32 and not torch.equal(out, exact)
     assert (out - exact).abs().max() < 0.05 * exact.abs().max()
+
+
+def test_int8_is_calibrated_once_and_close_to_float32(cache, trunk):
+    pytest.importorskip("nncf")
+    torch.manual_seed(1)
+    calls = []
+
+    def samples(module):
+        calls.append(module)
+        return [torch.rand(4, 3, 64, 64).numpy() for _ in range(4)]
+
+    crops = torch.rand(3, 3, 64, 64)
+    with torch.no_grad():
+        exact = trunk(crops)
+    out = compile_trunk(trunk, (3, 64, 64), "int8", samples)(crops)
+    assert calls == [trunk] and out.shape == exact.shape
+    error = (out - exact).abs().max() / exact.abs().max()
+    assert 0 < error < 0.1  # quantized, not the float model
+    (entry,) = cache.glob("*-int8")
+    assert (entry / "model.xml").is_file()
+    again = compile_trunk(trunk, (3, 64, 64), "int8", samples)(crops)
+    assert calls == [trunk] and torch.equal(again, out)  # read from the cache
+    with pytest.raises(InputError, match="needs calibration"):
+        compile_trunk(ResNetTrunk("resnet18").eval(), (3, 64, 64), "int8")
+
+
+def test_int8_runs_on_openvino_only(monkeypatch):
+    with pytest.raises(InputError, match="openvino only"):
+        check_runtime("torch", "int8")
+    with pytest.raises(InputError, match="precision must be one of"):
+        check_runtime("openvino", "fp8")
+    monkeypatch.setattr(
+        runtime.importlib.util, "find_spec",
+        lambda name: None if name == "nncf" else object(),
+    )  # fmt: skip
+    with pytest.raises(InputError, match="pip install nncf"):
+        check_runtime("openvino", "int8")
 
 
 def test_a_read_only_cache_converts_in_memory(cache, trunk, monkeypatch):

@@ -14,16 +14,27 @@ costs accuracy for little time: docs/results.md). ``"torch"`` runs the
 trunks eagerly. Inference only: a compiled trunk has no gradient. The converter's
 usage telemetry is switched off (``OPENVINO_TELEMETRY_OPTOUT=1``) unless the
 user set that variable.
+
+``"int8"`` (OpenVINO only) quantizes each trunk after training with NNCF's
+``nncf.quantize`` (symmetric int8 weights and activations, fast bias
+correction), calibrated on the trunk's own inputs from frames the caller
+gives (the Reconstructor: synthetic rooms, :mod:`humanscene.synth.calibration`);
+the quantized IR is cached like the others, so the calibration runs once per
+set of weights. What the quantizer leaves in floating point runs in f32.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
+import io
+import logging
 import os
 import shutil
 import tempfile
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +45,8 @@ from humanscene.cache import cache_dir
 from humanscene.errors import InputError
 
 RUNTIMES = ("torch", "openvino")
-PRECISION_HINTS = {"bf16": "bf16", "32": "f32"}
+PRECISIONS = ("bf16", "32", "int8")
+PRECISION_HINTS = {"bf16": "bf16", "32": "f32", "int8": "f32"}
 RUNTIME_ENV = "HUMANSCENE_RUNTIME"
 TELEMETRY_ENV = "OPENVINO_TELEMETRY_OPTOUT"
 
@@ -47,16 +59,26 @@ def default_runtime() -> str:
     return "openvino" if importlib.util.find_spec("openvino") else "torch"
 
 
-def check_runtime(runtime: str) -> str:
-    """``runtime`` if it is known and installed, else an InputError naming
-    the fix."""
+def check_runtime(runtime: str, precision: str = "bf16") -> str:
+    """``runtime`` if it is known and installed and runs ``precision``, else
+    an InputError naming the fix."""
     if runtime not in RUNTIMES:
         raise InputError(f"runtime must be one of {RUNTIMES}; got {runtime!r}")
+    if precision not in PRECISIONS:
+        raise InputError(f"precision must be one of {PRECISIONS}; got {precision!r}")
     if runtime == "openvino" and importlib.util.find_spec("openvino") is None:
         raise InputError(
             "runtime 'openvino' needs the openvino package: pip install "
             "openvino (or use --runtime torch)"
         )
+    if precision == "int8":
+        if runtime != "openvino":
+            raise InputError("precision 'int8' runs on --runtime openvino only")
+        if importlib.util.find_spec("nncf") is None:
+            raise InputError(
+                "precision 'int8' needs the nncf package: pip install nncf "
+                "(or use --precision bf16)"
+            )
     return runtime
 
 
@@ -105,10 +127,8 @@ def _core():
     return _CORE[0]
 
 
-def _saved_ir(module: nn.Module, input_shape: tuple[int, ...], folder: Path):
-    """The trunk converted to OpenVINO's IR and saved as ``folder/model.xml``
-    (written to a temporary folder first, so a crash leaves no half IR); the
-    path, or the in-memory model where the cache cannot be written."""
+def converted(module: nn.Module, input_shape: tuple[int, ...]):
+    """The trunk as an OpenVINO model of a dynamic batch."""
     os.environ.setdefault(TELEMETRY_ENV, "1")  # the converter reports nothing
     import openvino as ov
 
@@ -117,7 +137,41 @@ def _saved_ir(module: nn.Module, input_shape: tuple[int, ...], folder: Path):
     with torch.no_grad(), warnings.catch_warnings():
         # it traces with torch.jit.trace, which torch calls deprecated
         warnings.filterwarnings("ignore", r"`torch\.jit\.trace", FutureWarning)
-        model = ov.convert_model(module, example_input=example, input=[shape])
+        return ov.convert_model(module, example_input=example, input=[shape])
+
+
+def quantized(model, samples: list[np.ndarray]):
+    """``model`` quantized to int8 by NNCF, calibrated on ``samples`` (its
+    input batches)."""
+    import nncf
+
+    with quiet_nncf():
+        return nncf.quantize(
+            model, nncf.Dataset(samples), subset_size=len(samples),
+            fast_bias_correction=True,
+        )  # fmt: skip
+
+
+@contextlib.contextmanager
+def quiet_nncf():
+    """NNCF's info lines and progress bars (printed to stdout) kept from the
+    user while it quantizes; its warnings still shown."""
+    logger = logging.getLogger("nncf")
+    level = logger.level
+    logger.setLevel(logging.WARNING)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            yield
+    finally:
+        logger.setLevel(level)
+
+
+def _saved_ir(model, folder: Path):
+    """``model`` saved as OpenVINO's IR in ``folder/model.xml`` (written to a
+    temporary folder first, so a crash leaves no half IR); the path, or the
+    in-memory model where the cache cannot be written."""
+    import openvino as ov
+
     staging = None
     try:
         folder.parent.mkdir(parents=True, exist_ok=True)
@@ -134,17 +188,36 @@ def _saved_ir(module: nn.Module, input_shape: tuple[int, ...], folder: Path):
     return path if path.is_file() else model
 
 
-def compile_trunk(
-    module: nn.Module, input_shape: tuple[int, ...], precision: str
-) -> CompiledForward:
-    """``module`` (eval mode) compiled by OpenVINO for inputs (B, *input_shape)
-    in ``precision`` (``"bf16"`` or ``"32"``); its IR is cached (an
-    unreadable cache entry is converted again)."""
+def ir_folder(module: nn.Module, input_shape: tuple[int, ...], precision: str) -> Path:
+    """Where a trunk's IR is cached: a key of its weights, its input, the
+    converter's version (and the quantizer's, for ``"int8"``)."""
     import openvino as ov
 
+    version, suffix = ov.__version__, ""
+    if precision == "int8":
+        import nncf
+
+        version, suffix = f"{version}|nncf {nncf.__version__}", "-int8"
+    key = weights_key(module, input_shape, version)
+    return cache_dir() / "openvino" / f"{type(module).__name__}-{key}{suffix}"
+
+
+Samples = Callable[[nn.Module], list[np.ndarray]]
+
+
+def compile_trunk(
+    module: nn.Module,
+    input_shape: tuple[int, ...],
+    precision: str,
+    samples: Samples | None = None,
+) -> CompiledForward:
+    """``module`` (eval mode) compiled by OpenVINO for inputs (B, *input_shape)
+    in ``precision`` (``"bf16"``, ``"32"`` or ``"int8"``); its IR is cached
+    (an unreadable cache entry is made again). For ``"int8"``, ``samples``
+    gives the trunk's calibration batches; it is called only when the cache
+    lacks the quantized IR."""
     module = module.eval()
-    key = weights_key(module, input_shape, ov.__version__)
-    folder = cache_dir() / "openvino" / f"{type(module).__name__}-{key}"
+    folder = ir_folder(module, input_shape, precision)
     config = {
         "INFERENCE_PRECISION_HINT": PRECISION_HINTS[precision],
         "INFERENCE_NUM_THREADS": torch.get_num_threads(),
@@ -155,19 +228,30 @@ def compile_trunk(
     if path.is_file():
         try:
             return CompiledForward(core.compile_model(str(path), "CPU", config))
-        except RuntimeError:  # a damaged entry: convert it again
+        except RuntimeError:  # a damaged entry: make it again
             shutil.rmtree(folder, ignore_errors=True)
-    model = _saved_ir(module, input_shape, folder)
+    model = converted(module, input_shape)
+    if precision == "int8":
+        batches = [] if samples is None else samples(module)
+        if not batches:
+            raise InputError(
+                f"{type(module).__name__}: precision 'int8' needs calibration "
+                "frames to quantize it (the Reconstructor's calibration)"
+            )
+        model = quantized(model, batches)
+    model = _saved_ir(model, folder)
     return CompiledForward(core.compile_model(
         str(model) if isinstance(model, Path) else model, "CPU", config
     ))  # fmt: skip
 
 
 def trunk_precision(module: nn.Module, precision: str) -> str:
-    """The precision a trunk runs in: ``precision``, but float32 for a trunk
-    that asks for it (``runs_float32``: EfficientNet-Lite0, whose depthwise
-    convolutions lose accuracy and gain little in bf16)."""
-    return "32" if getattr(module, "runs_float32", False) else precision
+    """The precision a trunk runs in: ``precision``, but float32 in place of
+    bf16 for a trunk that asks for it (``runs_float32``: EfficientNet-Lite0,
+    whose depthwise convolutions lose accuracy and gain little in bf16)."""
+    if precision == "bf16" and getattr(module, "runs_float32", False):
+        return "32"
+    return precision
 
 
 class AutocastForward:
@@ -182,17 +266,21 @@ class AutocastForward:
 
 
 def use_runtime(
-    trunks: list[tuple[nn.Module, tuple[int, ...]]], runtime: str, precision: str
+    trunks: list[tuple[nn.Module, tuple[int, ...]]],
+    runtime: str,
+    precision: str,
+    samples: Samples | None = None,
 ) -> None:
     """Make each trunk (module, its input's shape after the batch) run on
     ``runtime`` in ``precision`` (:func:`trunk_precision`): its ``forward``
-    becomes the compiled model (``"openvino"``), or its own under bf16
-    autocast (``"torch"``, ``"bf16"``), or its own (``"torch"``, ``"32"``)."""
-    check_runtime(runtime)
+    becomes the compiled model (``"openvino"``; ``samples`` calibrates
+    ``"int8"``, see :func:`compile_trunk`), or its own under bf16 autocast
+    (``"torch"``, ``"bf16"``), or its own (``"torch"``, ``"32"``)."""
+    check_runtime(runtime, precision)
     for module, input_shape in trunks:
         module.__dict__.pop("forward", None)
         chosen = trunk_precision(module, precision)
         if runtime == "openvino":
-            module.forward = compile_trunk(module, input_shape, chosen)
+            module.forward = compile_trunk(module, input_shape, chosen, samples)
         elif chosen == "bf16":
             module.forward = AutocastForward(module)

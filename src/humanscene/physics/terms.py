@@ -7,13 +7,16 @@ plane z = ``floor_z``, solid below. Distances are metres, positive outside.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import Tensor
 
 from humanscene.constants import CONTACT_SEGMENTS
+from humanscene.furniture import template_furniture
 from humanscene.geometry.boxes import CORNER_SIGNS, Box3D
 from humanscene.geometry.sdf import box_signed_distance
 
@@ -53,6 +56,23 @@ class PartLayout:
             return cls(torch.zeros(0, dtype=torch.long), empty, empty)
         return cls(torch.tensor(owner), torch.stack(center), torch.stack(size))
 
+    @classmethod
+    def from_templates(cls, categories: Sequence[str]) -> PartLayout:
+        """The parts of each category's template piece
+        (:func:`~humanscene.furniture.template_furniture`): what the
+        Reconstructor's objects are made of, known before their meshes."""
+        layouts = [_template_layout(category) for category in categories]
+        if not layouts:
+            return cls.from_objects([])
+        owner = torch.cat(
+            [torch.full((len(c),), k) for k, (c, _) in enumerate(layouts)]
+        )
+        return cls(
+            owner,
+            torch.cat([c for c, _ in layouts]),
+            torch.cat([s for _, s in layouts]),
+        )
+
     def boxes(self, objects: Box3D) -> Box3D:
         """The parts as world boxes (K,) of objects (M,)."""
         size = objects.size[self.owner]
@@ -60,6 +80,16 @@ class PartLayout:
         local = (self.center.to(size) * size)[..., None]
         center = objects.center[self.owner] + (rotation @ local)[..., 0]
         return Box3D(center, self.size.to(size) * size, rotation)
+
+
+@functools.cache
+def _template_layout(category: str) -> tuple[Tensor, Tensor]:
+    """A template piece's part centres and sizes over its box's size (the
+    same for every size it is stretched to)."""
+    piece = template_furniture(category, np.ones(3))
+    center = torch.tensor(np.stack([p.center for p in piece.parts]))
+    size = torch.tensor(np.stack([p.size for p in piece.parts]))
+    return center, size
 
 
 def scene_distance(points: Tensor, parts: Box3D | None, floor_z: float = 0.0) -> Tensor:

@@ -41,6 +41,26 @@ void main() {
 }
 """
 
+# Silhouettes: positions alone, indexed; the instance map's attachment only
+_SILHOUETTE_VERTEX_SHADER = """
+#version 330
+uniform mat4 view_from_world;
+uniform mat4 projection;
+in vec3 in_position;
+void main() {
+    vec4 p = view_from_world * vec4(in_position, 1.0);
+    gl_Position = projection * p;
+}
+"""
+
+_SILHOUETTE_FRAGMENT_SHADER = """
+#version 330
+layout(location = 1) out int out_instance;
+void main() {
+    out_instance = 1;
+}
+"""
+
 _FRAGMENT_SHADER = """
 #version 330
 uniform int instance;
@@ -277,6 +297,10 @@ class Renderer:
         self.program = self.ctx.program(
             vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER
         )
+        self.silhouette_program = self.ctx.program(
+            vertex_shader=_SILHOUETTE_VERTEX_SHADER,
+            fragment_shader=_SILHOUETTE_FRAGMENT_SHADER,
+        )
         size = (width, height)
         self.fbo = self.ctx.framebuffer(
             color_attachments=[
@@ -311,29 +335,60 @@ class Renderer:
             color = self._read(0, 3, "f1", np.uint8)
             instance = self._read(1, 1, "i4", np.int32) - 1
             depth = self._read(2, 1, "f4", np.float32)
-            masks = None
-            if amodal is not None:
-                ids = list(amodal(instance) if callable(amodal) else amodal)
-                masks = self._alone(meshes, uploaded, ids)
+        masks = None
+        if amodal is not None:
+            ids = list(amodal(instance) if callable(amodal) else amodal)
+            masks = self.silhouettes(meshes, view, ids)
         return RenderOutput(color, depth, instance, masks)
 
     def silhouettes(
         self, meshes: Sequence[RenderMesh], view: View, ids: Sequence[int]
     ) -> np.ndarray:
         """(K, H, W) bool: the pixels of each instance in ``ids`` drawn alone
-        (what ``render(..., amodal=ids)`` gives, without the whole picture)."""
-        with self._prepared(meshes, view, Light()) as uploaded:
-            return self._alone(meshes, uploaded, list(ids))
+        (``render``'s amodal masks). Positions only, indexed, into the
+        instance map alone: a third of the full picture's time for a body."""
+        self._check_view(view)
+        program = self.silhouette_program
+        for name in ("view_from_world", "projection"):
+            matrix = np.asarray(getattr(view, name), dtype=np.float32)
+            program[name].write(matrix.T.copy().tobytes())
+        self.fbo.use()
+        self.ctx.enable(self._depth_test)
+        masks = np.zeros((len(ids), self.height, self.width), dtype=bool)
+        for slot, k in enumerate(ids):
+            self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+            for mesh in meshes:
+                if mesh.instance == k and len(mesh.faces):
+                    self._draw_positions(mesh)
+            masks[slot] = self._read(1, 1, "i4", np.int32) > 0
+        return masks
 
-    @contextmanager
-    def _prepared(self, meshes: Sequence[RenderMesh], view: View, light: Light):
-        """The meshes uploaded (released after), the view and light set, the
-        framebuffer bound with depth testing."""
+    def _draw_positions(self, mesh: RenderMesh) -> None:
+        vertices = self.ctx.buffer(np.asarray(mesh.vertices, np.float32).tobytes())
+        faces = self.ctx.buffer(np.asarray(mesh.faces, np.int32).tobytes())
+        vao = self.ctx.vertex_array(
+            self.silhouette_program, [(vertices, "3f", "in_position")],
+            index_buffer=faces, index_element_size=4,
+        )  # fmt: skip
+        try:
+            vao.render()
+        finally:
+            vao.release()
+            vertices.release()
+            faces.release()
+
+    def _check_view(self, view: View) -> None:
         if (view.width, view.height) != (self.width, self.height):
             raise ValueError(
                 f"view is {view.width}x{view.height}, "
                 f"renderer {self.width}x{self.height}"
             )
+
+    @contextmanager
+    def _prepared(self, meshes: Sequence[RenderMesh], view: View, light: Light):
+        """The meshes uploaded (released after), the view and light set, the
+        framebuffer bound with depth testing."""
+        self._check_view(view)
         uploaded = [self._upload(mesh) for mesh in meshes]
         try:
             self._set_view(view, light)
@@ -343,16 +398,6 @@ class Renderer:
         finally:
             for vao in uploaded:
                 vao.release()
-
-    def _alone(self, meshes, uploaded, ids: list[int]) -> np.ndarray:
-        masks = np.zeros((len(ids), self.height, self.width), dtype=bool)
-        for slot, k in enumerate(ids):
-            self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-            for mesh, vao in zip(meshes, uploaded, strict=True):
-                if mesh.instance == k:
-                    self._draw(mesh, vao)
-            masks[slot] = self._read(1, 1, "i4", np.int32) > 0
-        return masks
 
     def _upload(self, mesh: RenderMesh):
         faces = np.asarray(mesh.faces, dtype=np.int64)
