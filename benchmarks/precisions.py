@@ -8,9 +8,9 @@ configuration sees the same moments).
         [--no-refine] [--json]
 
 Prints a table (seconds per frame and the ratio to the reference) or the
-JSON of :func:`humanscene.bench.interleaved`. int8 calibrates the
-paper configuration's freshly initialised networks at every launch (their
-weights are new each time); the shipped ones once per machine.
+JSON of :func:`humanscene.bench.interleaved`. int8 calibrates each
+configuration's trunks once per machine (the paper configuration's seeded
+networks have the same weights every launch).
 """
 
 from __future__ import annotations

@@ -70,3 +70,20 @@ def test_bench_json(capsys):
     assert main(["bench", "--frames", "1", "--size", "320x240"]) == 0
     assert "x reference" in capsys.readouterr().out
     assert main(["bench", "--frames", "0"]) == 2
+
+
+def test_the_paper_configuration_has_the_same_weights_every_launch(anny_body):
+    """Seeded, so its compiled trunks are converted once per machine; the
+    caller's random stream is left as it was."""
+    from humanscene.bench import reconstructor_for
+
+    torch.manual_seed(5)
+    expected = torch.rand(1)
+    torch.manual_seed(5)
+    first = reconstructor_for("paper", "bf16", anny_body, refine=False)
+    assert torch.equal(torch.rand(1), expected)
+    second = reconstructor_for("paper", "bf16", anny_body, refine=False)
+    for a, b in ((first.object_net, second.object_net),
+                 (first.human_net, second.human_net)):  # fmt: skip
+        state = b.state_dict()
+        assert all(torch.equal(v, state[k]) for k, v in a.state_dict().items())

@@ -5,7 +5,8 @@ A frame is one person and 8 objects in a ``width`` x ``height`` image, with a
 known camera (the estimated-camera path adds no network work). "shipped"
 runs the shipped weights (both of the photo configuration); the paper
 configuration (not shipped: its networks are over the size limit) runs
-freshly initialised networks, which take the same time. Stages are those the
+freshly initialised networks, which take the same time (seeded, so that
+their compiled trunks are converted, or calibrated, once per machine). Stages are those the
 Reconstructor records in ``Scene.meta["seconds"]``: ``blazepose`` (BlazePose
 in the person's box), ``human`` (crop, HumanNet, body model),
 ``keypoint_fit`` (the body onto BlazePose's torso keypoints, unless the
@@ -77,9 +78,13 @@ def reconstructor_for(
         )  # fmt: skip
     object_config = apply_preset(ObjectNetConfig(mask=True), name)
     human_config = apply_preset(HumanNetConfig(), name)
+    with torch.random.fork_rng():  # the same weights every launch: cached once
+        torch.manual_seed(0)
+        object_net = build_object_net(object_config)
+        human_net = build_human_net(human_config, body)
     return Reconstructor(
-        build_object_net(object_config),
-        build_human_net(human_config, body),
+        object_net,
+        human_net,
         body,
         precision,
         refine=settings,

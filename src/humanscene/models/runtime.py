@@ -155,12 +155,15 @@ def quantized(model, samples: list[np.ndarray]):
 @contextlib.contextmanager
 def quiet_nncf():
     """NNCF's info lines and progress bars (printed to stdout) kept from the
-    user while it quantizes; its warnings still shown."""
+    user while it quantizes, and the overflow warning numpy raises in NNCF's
+    mean of the collected ranges (``MeanAggregator``; the int8 accuracy is
+    measured in docs/results.md); NNCF's own warnings still shown."""
     logger = logging.getLogger("nncf")
     level = logger.level
     logger.setLevel(logging.WARNING)
     try:
-        with contextlib.redirect_stdout(io.StringIO()):
+        with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "overflow encountered", RuntimeWarning)
             yield
     finally:
         logger.setLevel(level)
