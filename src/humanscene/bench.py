@@ -6,10 +6,10 @@ known camera (the estimated-camera path adds no network work). "shipped"
 runs the shipped weights (both of the photo configuration); the paper
 configuration (not shipped: its networks are over the size limit) runs
 freshly initialised networks, which take the same time (seeded, so that
-their compiled trunks are converted, or calibrated, once per machine). Stages are those the
-Reconstructor records in ``Scene.meta["seconds"]``: ``blazepose`` (BlazePose
-in the person's box), ``human`` (crop, HumanNet, body model),
-``keypoint_fit`` (the body onto BlazePose's torso keypoints, unless the
+their compiled trunks are converted, or calibrated, once per machine).
+Stages are those the Reconstructor records in ``Scene.meta["seconds"]``:
+``blazepose`` (BlazePose in the person's box), ``human`` (crop, HumanNet,
+body model), ``keypoint_fit`` (the body onto BlazePose's torso keypoints, unless the
 refinement is off), ``consistency`` (the body rendered against BlazePose's
 view), ``objects`` (crops, ObjectNet, box decoding), ``refine`` (the
 joint refinement, unless turned off), ``furniture`` (each final box's
