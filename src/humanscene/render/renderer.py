@@ -346,7 +346,7 @@ class Renderer:
     ) -> np.ndarray:
         """(K, H, W) bool: the pixels of each instance in ``ids`` drawn alone
         (``render``'s amodal masks). Positions only, indexed, into the
-        instance map alone: a third of the full picture's time for a body."""
+        instance map alone: half the full picture's time for a body."""
         self._check_view(view)
         program = self.silhouette_program
         for name in ("view_from_world", "projection"):
