@@ -110,6 +110,11 @@ def test_bf16_runs_the_trunks_in_bf16_but_efficientnet(cache, trunk):
     assert trunk_precision(trunk, "bf16") == "bf16"
     assert trunk_precision(trunk, "32") == "32"
     assert trunk_precision(lite, "int8") == "int8"
+    from humanscene.config import ObjectNetConfig
+    from humanscene.models import build_object_net
+
+    objects = build_object_net(ObjectNetConfig(backbone="efficientnet_lite0"))
+    assert trunk_precision(objects.trunk, "bf16") == "bf16"  # its boxes keep
     use_runtime([(trunk, (3, 64, 64)), (lite, (3, 64, 64))], "torch", "bf16")
     assert "forward" in trunk.__dict__ and "forward" not in lite.__dict__
     crops = torch.randn(2, 3, 64, 64)

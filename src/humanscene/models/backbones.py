@@ -129,9 +129,10 @@ class EfficientNetTrunk(nn.Module):
     them into the weights' own scaling, ``(x - 127) / 128`` of 0-255 pixels.
     The stem and the first ``LITE_FROZEN_BLOCKS`` stages keep their ImageNet
     weights and statistics (a common fine-tuning choice; it also halves the
-    backward pass). It runs in float32 even under autocast and on a compiled
-    runtime (``runs_float32``): its depthwise convolutions gain little in
-    bf16 on CPUs and cost accuracy (docs/results.md "Runtimes and precision").
+    backward pass). It runs in float32 even under autocast and, unless its
+    network clears ``runs_float32`` (ObjectNet does), on a compiled runtime:
+    its depthwise convolutions cost HumanNet accuracy in bf16 (docs/results.md
+    "Runtimes and precision").
     """
 
     out_channels = 1280

@@ -139,6 +139,9 @@ class ObjectNet(nn.Module):
         super().__init__()
         self.crop_size = crop_size
         self.trunk = build_trunk(backbone, backbone_weights)
+        # EfficientNet-Lite0 in bf16 on a compiled runtime: the boxes score
+        # as in float32 (docs/results.md "int8"), where HumanNet's pose does not
+        self.trunk.runs_float32 = False
         pooled = self.trunk.out_channels * 4
         # a trunk of other than 512 channels is projected to Total3D's width
         self.project = (
