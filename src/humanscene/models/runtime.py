@@ -239,7 +239,9 @@ def compile_trunk(
         if not batches:
             raise InputError(
                 f"{type(module).__name__}: precision 'int8' needs calibration "
-                "frames to quantize it (the Reconstructor's calibration)"
+                "frames to quantize it, and none is cached: give the "
+                "Reconstructor calibration=humanscene.synth.calibration."
+                "calibration_frames (the commands do)"
             )
         model = quantized(model, batches)
     model = _saved_ir(model, folder)
