@@ -169,8 +169,8 @@ class Reconstructor:
         object_net, human_net: trained networks (``load_object_net``,
             ``load_human_net``).
         body: the body model HumanNet was trained with.
-        precision: ``"bf16"`` (the image trunks in bfloat16, but
-            HumanNet's EfficientNet-Lite0; the rest in float32), ``"32"``, or
+        precision: ``"bf16"`` (the image trunks in bfloat16, but HumanNet's
+            and LayoutNet's EfficientNet-Lite0; the rest in float32), ``"32"``, or
             ``"int8"`` (OpenVINO: the trunks quantized, the rest float32).
         layout_net: optional LayoutNet (``load_layout_net``): without a camera
             pose, it gives the pose and the room's layout box.
