@@ -70,27 +70,20 @@ def reconstructor_for(
 ):
     """The Reconstructor of a configuration (see the module docstring), with
     the joint refinement unless ``refine`` is False, its trunks on ``runtime``."""
-    settings = RefineConfig() if refine else None
     if name == "shipped":
-        return Reconstructor(
-            load_object_net(), load_human_net(), body, precision, refine=settings,
-            runtime=runtime, calibration=calibration_frames,
-        )  # fmt: skip
-    object_config = apply_preset(ObjectNetConfig(mask=True), name)
-    human_config = apply_preset(HumanNetConfig(), name)
-    with torch.random.fork_rng():  # the same weights every launch: cached once
-        torch.manual_seed(0)
-        object_net = build_object_net(object_config)
-        human_net = build_human_net(human_config, body)
+        object_net, human_net = load_object_net(), load_human_net()
+    else:
+        object_config = apply_preset(ObjectNetConfig(mask=True), name)
+        human_config = apply_preset(HumanNetConfig(), name)
+        with torch.random.fork_rng():  # the same weights every launch: cached once
+            torch.manual_seed(0)
+            object_net = build_object_net(object_config)
+            human_net = build_human_net(human_config, body)
     return Reconstructor(
-        object_net,
-        human_net,
-        body,
-        precision,
-        refine=settings,
-        runtime=runtime,
+        object_net, human_net, body, precision,
+        refine=RefineConfig() if refine else None, runtime=runtime,
         calibration=calibration_frames,
-    )
+    )  # fmt: skip
 
 
 class Reference:

@@ -443,14 +443,13 @@ def run_pack_command(args: argparse.Namespace) -> int:
     return 0
 
 
-PRECISION_HELP = (
-    "bf16: the image trunks in bfloat16, the rest float32 (default); 32: all "
-    "float32; int8: the trunks quantized (openvino; calibrated once on "
-    "synthetic rooms, then cached)"
-)
-
-
 def _inference_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--precision", choices=["bf16", "32", "int8"], default="bf16",
+        help="bf16: the image trunks in bfloat16, the rest float32 (default); "
+        "32: all float32; int8: the trunks quantized (openvino; calibrated "
+        "once on synthetic rooms, then cached)",
+    )  # fmt: skip
     parser.add_argument(
         "--refine", action=argparse.BooleanOptionalAction, default=True,
         help="the joint physical refinement after the networks (default: on; "
@@ -562,10 +561,6 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--object-ckpt", help="scene: ObjectNet (default: shipped)")
     evaluate.add_argument("--human-ckpt", help="scene: HumanNet (default: shipped)")
     evaluate.add_argument(
-        "--precision", choices=["bf16", "32", "int8"], default="bf16",
-        help=PRECISION_HELP,
-    )  # fmt: skip
-    evaluate.add_argument(
         "--masks", choices=["true", "box"], default="true",
         help="scene|object: the objects' true occlusion masks, or their filled "
         "2D boxes as a detector gives them (people: BlazePose's masks)",
@@ -611,10 +606,6 @@ def build_parser() -> argparse.ArgumentParser:
     reconstruct.add_argument(
         "--human-ckpt", help="RUN/humannet.pt (default: shipped weights)"
     )
-    reconstruct.add_argument(
-        "--precision", choices=["bf16", "32", "int8"], default="bf16",
-        help=PRECISION_HELP,
-    )  # fmt: skip
     _inference_flags(reconstruct)
     reconstruct.set_defaults(handler=run_reconstruct_command)
 
@@ -633,10 +624,6 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--frames", type=int, default=4, help="frames in the room")
     demo.add_argument("--object-ckpt", help="default: shipped weights")
     demo.add_argument("--human-ckpt", help="default: shipped weights")
-    demo.add_argument(
-        "--precision", choices=["bf16", "32", "int8"], default="bf16",
-        help=PRECISION_HELP,
-    )  # fmt: skip
     _inference_flags(demo)
     demo.set_defaults(handler=run_demo_command)
 
@@ -671,10 +658,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--frames", type=int, default=20, help="timed frames")
     bench.add_argument("--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT")
-    bench.add_argument(
-        "--precision", choices=["bf16", "32", "int8"], default="bf16",
-        help=PRECISION_HELP,
-    )  # fmt: skip
     _inference_flags(bench)
     bench.add_argument("--json", action="store_true", help="one JSON object")
     bench.set_defaults(handler=run_bench_command)

@@ -28,6 +28,26 @@ def test_parts_follow_their_object_box(chair):
     assert torch.allclose(bigger.size, parts.size * 2)
 
 
+def test_the_templates_parts_are_those_of_their_furnished_objects():
+    """What the refinement reads before any mesh is built is what the
+    Reconstructor's objects are made of afterwards."""
+    from humanscene.infer import furnished
+
+    categories = ["chair", "table", "bed"]
+    box = Box3D.from_yaw(
+        torch.zeros(3), torch.tensor([0.7, 1.3, 0.9]), torch.tensor(0.4)
+    )
+    objects = [furnished(c, box, torch.tensor([0.0, 0, 10, 10])) for c in categories]
+    mine, theirs = (
+        PartLayout.from_templates(categories),
+        PartLayout.from_objects(objects),
+    )
+    assert torch.equal(mine.owner, theirs.owner) and len(set(mine.owner.tolist())) == 3
+    assert torch.allclose(mine.center, theirs.center, atol=1e-5)
+    assert torch.allclose(mine.size, theirs.size, atol=1e-5)
+    assert len(PartLayout.from_templates([]).owner) == 0
+
+
 def test_distances_see_the_floor_and_the_parts(chair):
     objects = [chair(0.0)]
     parts = PartLayout.from_objects(objects).boxes(objects[0].box[None])

@@ -13,7 +13,6 @@ lands in pixel ``(floor(v), floor(u))``.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import moderngl
@@ -328,13 +327,20 @@ class Renderer:
             amodal: instance ids to also draw alone (``RenderOutput.amodal``),
                 or a function of the instance map (H, W) that picks them.
         """
-        with self._prepared(meshes, view, light or Light()) as uploaded:
+        self._check_view(view)
+        uploaded = [self._upload(mesh) for mesh in meshes]
+        try:
+            self._set_view(view, light or Light())
+            self._bind()
             self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
             for mesh, vao in zip(meshes, uploaded, strict=True):
                 self._draw(mesh, vao)
             color = self._read(0, 3, "f1", np.uint8)
             instance = self._read(1, 1, "i4", np.int32) - 1
             depth = self._read(2, 1, "f4", np.float32)
+        finally:
+            for vao in uploaded:
+                vao.release()
         masks = None
         if amodal is not None:
             ids = list(amodal(instance) if callable(amodal) else amodal)
@@ -348,12 +354,8 @@ class Renderer:
         (``render``'s amodal masks). Positions only, indexed, into the
         instance map alone: half the full picture's time for a body."""
         self._check_view(view)
-        program = self.silhouette_program
-        for name in ("view_from_world", "projection"):
-            matrix = np.asarray(getattr(view, name), dtype=np.float32)
-            program[name].write(matrix.T.copy().tobytes())
-        self.fbo.use()
-        self.ctx.enable(self._depth_test)
+        _write_matrices(self.silhouette_program, view)
+        self._bind()
         masks = np.zeros((len(ids), self.height, self.width), dtype=bool)
         for slot, k in enumerate(ids):
             self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
@@ -384,20 +386,10 @@ class Renderer:
                 f"renderer {self.width}x{self.height}"
             )
 
-    @contextmanager
-    def _prepared(self, meshes: Sequence[RenderMesh], view: View, light: Light):
-        """The meshes uploaded (released after), the view and light set, the
-        framebuffer bound with depth testing."""
-        self._check_view(view)
-        uploaded = [self._upload(mesh) for mesh in meshes]
-        try:
-            self._set_view(view, light)
-            self.fbo.use()
-            self.ctx.enable(self._depth_test)
-            yield uploaded
-        finally:
-            for vao in uploaded:
-                vao.release()
+    def _bind(self) -> None:
+        """The framebuffer bound, with depth testing."""
+        self.fbo.use()
+        self.ctx.enable(self._depth_test)
 
     def _upload(self, mesh: RenderMesh):
         faces = np.asarray(mesh.faces, dtype=np.int64)
@@ -411,12 +403,7 @@ class Renderer:
         return _Uploaded(vao, buffer)
 
     def _set_view(self, view: View, light: Light) -> None:
-        self.program["view_from_world"].write(
-            np.asarray(view.view_from_world, dtype=np.float32).T.copy().tobytes()
-        )
-        self.program["projection"].write(
-            np.asarray(view.projection, dtype=np.float32).T.copy().tobytes()
-        )
+        _write_matrices(self.program, view)
         direction = np.asarray(view.view_from_world)[:3, :3] @ np.asarray(
             light.direction, float
         )
@@ -443,6 +430,13 @@ class Renderer:
             self.height, self.width, components
         )
         return (image[..., 0] if components == 1 else image).copy()
+
+
+def _write_matrices(program, view: View) -> None:
+    """A program's ``view_from_world`` and ``projection`` uniforms from ``view``."""
+    for name in ("view_from_world", "projection"):
+        matrix = np.asarray(getattr(view, name), dtype=np.float32)
+        program[name].write(matrix.T.copy().tobytes())
 
 
 @dataclass
