@@ -65,7 +65,12 @@ from humanscene.models.layout_net import (
 )
 from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
-from humanscene.models.runtime import PRECISIONS, default_runtime, use_runtime
+from humanscene.models.runtime import (
+    PRECISIONS,
+    default_runtime,
+    use_bf16_linears,
+    use_runtime,
+)
 from humanscene.physics.keypoint_fit import fit_to_keypoints
 from humanscene.physics.refine import RefineConfig, refine_scene
 from humanscene.physics.terms import PartLayout
@@ -219,6 +224,9 @@ class Reconstructor:
         if precision == "int8":
             samples = TrunkSamples(self, [m for m, _ in trunks], calibration)
         use_runtime(trunks, self.runtime, precision, samples)
+        for network in (self.object_net, self.human_net, self.layout_net):
+            if network is not None:
+                use_bf16_linears(network, precision)
 
     @classmethod
     def from_checkpoint(
@@ -501,7 +509,10 @@ class Reconstructor:
         vertices_world = camera.to_world(vertices_cam.reshape(-1, 3)).view(
             vertices_cam.shape
         )
-        silhouettes = self._silhouettes(vertices_world, camera)
+        masked = [p for p, f in enumerate(seen) if f is not None and f.mask is not None]
+        if masked:  # only the bodies with a mask to score are drawn
+            drawn = self._silhouettes(vertices_world[masked], camera)
+            silhouettes = dict(zip(masked, drawn, strict=True))
         scores = []
         for p, found in enumerate(seen):
             if found is None:

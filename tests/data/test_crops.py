@@ -1,4 +1,5 @@
 import torch
+from torchvision.ops import roi_align
 
 from humanscene.data.crops import (
     IMAGENET_MEAN,
@@ -8,6 +9,7 @@ from humanscene.data.crops import (
     crop_masks,
     jitter_boxes,
     occlusion_masks,
+    resample,
 )
 
 
@@ -41,3 +43,30 @@ def test_masks_jitter_and_occlusion(rng):
     )
     width = moved[:, 2] - moved[:, 0]
     assert width.min() > 30 and width.max() <= 40 * 1.2 + 1e-4
+
+
+def test_resample_takes_roi_aligns_samples(rng):
+    """The CPU path equals torchvision's roi_align: boxes inside, across and
+    outside the image edges, shrunk and enlarged, adaptive and fixed
+    sampling, two images."""
+    images = torch.rand(2, 3, 48, 64, generator=rng)
+    corner = torch.rand(12, 2, generator=rng) * torch.tensor([80.0, 60]) - 10
+    size = torch.rand(12, 2, generator=rng) * torch.tensor([70.0, 50]) + 0.5
+    boxes = torch.cat([corner, corner + size], 1)
+    frames = torch.arange(12) % 2
+    rois = torch.cat([frames[:, None].float(), boxes], 1)
+    for output, sampling in ((8, 0), (16, 2), (40, 1), (5, 0)):
+        expected = roi_align(
+            images, rois, output, sampling_ratio=sampling, aligned=True
+        )
+        got = resample(images, boxes, frames, output, sampling)
+        assert got.shape == expected.shape
+        assert torch.allclose(got, expected, atol=1e-5), (output, sampling)
+    masks = torch.rand(12, 48, 64, generator=rng) > 0.5
+    expected = roi_align(
+        masks[:, None].float(),
+        torch.cat([torch.arange(12)[:, None].float(), boxes], 1),
+        8,
+        aligned=True,
+    )
+    assert torch.allclose(crop_masks(masks, boxes, 8), expected, atol=1e-5)

@@ -5,10 +5,13 @@ from humanscene.errors import InputError
 from humanscene.models import runtime
 from humanscene.models.backbones import ResNetTrunk
 from humanscene.models.runtime import (
+    LARGE_LINEAR,
+    Bf16Linear,
     check_runtime,
     compile_trunk,
     default_runtime,
     trunk_precision,
+    use_bf16_linears,
     use_runtime,
     weights_key,
 )
@@ -205,3 +208,21 @@ def test_a_signal_after_a_compiled_trunk_is_released_elsewhere(cache):
     )  # fmt: skip
     assert run.returncode == 0, run.stderr[-2000:]
     assert "handled [15]" in run.stdout
+
+
+def test_large_linear_layers_read_bf16_weights_under_bf16_and_int8():
+    big = torch.nn.Linear(1000, LARGE_LINEAR // 1000)
+    small = torch.nn.Linear(1000, 10)
+    network = torch.nn.Sequential(big, torch.nn.ReLU(), small)
+    x = torch.randn(4, 1000)
+    expected = network(x)
+    state = {k: v.clone() for k, v in network.state_dict().items()}
+    for precision in ("bf16", "int8"):
+        assert use_bf16_linears(network, precision) == 1
+        assert isinstance(big.forward, Bf16Linear) and "forward" not in vars(small)
+        out = network(x)
+        assert out.dtype == torch.float32 and not torch.equal(out, expected)
+        assert torch.allclose(out, expected, rtol=0.05, atol=0.02)
+    assert use_bf16_linears(network, "32") == 0
+    assert torch.equal(network(x), expected)
+    assert all(torch.equal(v, network.state_dict()[k]) for k, v in state.items())

@@ -7,6 +7,11 @@ output pixel averages ``ceil(box side / S)`` samples a side (roi_align's
 adaptive sampling: one where the box is upsampled, as furniture crops mostly
 are, more where it is shrunk); ``sampling_ratio=2`` takes a fixed 2 x 2, as
 HumanNet's crops do (docs/results.md compares the two).
+
+On the CPU the same samples are taken as two matrix products per crop
+(:func:`resample`: roi_align's bilinear weights and sample averaging are
+separable along the axes), 2-4x faster than torchvision's CPU kernel; other
+devices use roi_align itself.
 """
 
 from __future__ import annotations
@@ -24,15 +29,102 @@ def image_tensor(image: Tensor) -> Tensor:
     return image.permute(2, 0, 1).float() / 255.0
 
 
+def _axis_weights(
+    start: Tensor, length: Tensor, size: int, grid: Tensor, extent: int
+) -> tuple[Tensor, list[int], int]:
+    """Along one axis of ``extent`` pixels: (K, S, B) weights taking each crop
+    pixel from a band of B pixels, each band's first pixel and B, for crops
+    starting at ``start`` (pixel centres at integers) ``length`` long, with
+    ``grid`` (K,) samples per crop pixel, as roi_align takes them (a sample
+    more than a pixel outside the image counts as zero, one nearer is
+    clamped to the edge)."""
+    step = length / size
+    samples = torch.arange(int(grid.max()), dtype=start.dtype)
+    pixels = torch.arange(size, dtype=start.dtype)
+    at = (
+        start[:, None, None]
+        + pixels[:, None] * step[:, None, None]
+        + (samples + 0.5) * (step / grid)[:, None, None]
+    )  # (K, S, G)
+    valid = (samples < grid[:, None, None]) & (at >= -1) & (at <= extent)
+    at = at.clamp(min=0)
+    low = at.floor().long().clamp(max=extent - 1)
+    edge = low == extent - 1
+    high = torch.where(edge, low, low + 1)
+    fraction = torch.where(edge, 0.0, at - low)
+    weight = valid / grid[:, None, None]
+    first = torch.where(valid, low, extent).flatten(1).amin(1)
+    last = torch.where(valid, high, -1).flatten(1).amax(1)
+    first = torch.where(last < 0, 0, first)
+    band = min(max(int((last - first).max()) + 1, 1), extent)
+    first = first.clamp(max=extent - band)
+    weights = at.new_zeros(len(at), size, band)
+    offset = first[:, None, None]
+    weights.scatter_add_(2, (low - offset).clamp(0, band - 1), weight * (1 - fraction))
+    weights.scatter_add_(2, (high - offset).clamp(0, band - 1), weight * fraction)
+    return weights, first.tolist(), band
+
+
+def resample(
+    images: Tensor, boxes: Tensor, frames: Tensor, size: int, sampling_ratio: int = 0
+) -> Tensor:
+    """(K, C, S, S) float32: ``roi_align(images, [frames, boxes], size,
+    sampling_ratio, aligned=True)`` as ``rows @ patch @ columns`` per crop,
+    where the patch is the band of the image its samples read (one slice per
+    crop) and ``rows``, ``columns`` the samples' bilinear weights, averaged;
+    equal to roi_align to float32 rounding. images (N, C, H, W), any dtype."""
+    height, width = images.shape[-2:]
+    x1, y1, x2, y2 = boxes.float().unbind(1)
+    extent = torch.stack([x2 - x1, y2 - y1])
+    grid = (
+        torch.full_like(extent, sampling_ratio)
+        if sampling_ratio > 0
+        else torch.ceil(extent / size).clamp(min=1)
+    )
+    rows, top, tall = _axis_weights(y1 - 0.5, extent[1], size, grid[1], height)
+    columns, left, wide = _axis_weights(x1 - 0.5, extent[0], size, grid[0], width)
+    patches = torch.stack([
+        images[f, :, y:y + tall, x:x + wide]
+        for f, y, x in zip(frames.tolist(), top, left, strict=True)
+    ]).float()  # fmt: skip
+    count, channels = patches.shape[:2]
+    columns = columns.transpose(1, 2)  # (K, wide, S)
+    if tall <= wide:  # the cheaper order: columns first
+        across = patches.reshape(count, channels * tall, wide) @ columns
+        across = across.view(count, channels, tall, size).transpose(1, 2)
+        out = rows @ across.reshape(count, tall, channels * size)  # (K, S, C * S)
+        return out.view(count, size, channels, size).transpose(1, 2).contiguous()
+    down = rows[:, None] @ patches  # (K, C, S, wide)
+    return (down.reshape(count, channels * size, wide) @ columns).view(
+        count, channels, size, size
+    )
+
+
+CHUNK = 8  # crops resampled together, their bands padded to the largest
+
+
+def _crops(
+    images: Tensor, boxes: Tensor, frames: Tensor, size: int, sampling_ratio: int
+) -> Tensor:
+    if len(boxes) and images.device.type == "cpu":
+        return torch.cat([
+            resample(images, boxes[k:k + CHUNK], frames[k:k + CHUNK], size,
+                     sampling_ratio)
+            for k in range(0, len(boxes), CHUNK)
+        ])  # fmt: skip
+    rois = torch.cat([frames[:, None].to(boxes), boxes], dim=1)
+    return roi_align(
+        images.float(), rois.float(), output_size=size,
+        sampling_ratio=sampling_ratio, aligned=True,
+    )  # fmt: skip
+
+
 def crop_images(
     images: Tensor, boxes: Tensor, frames: Tensor, size: int, sampling_ratio: int = 0
 ) -> Tensor:
     """Normalised crops (K, 3, S, S) of boxes (K, 4) in images (B, 3, H, W),
     box k taken from image ``frames[k]`` (``sampling_ratio``: see above)."""
-    rois = torch.cat([frames[:, None].to(boxes), boxes], dim=1)
-    crops = roi_align(
-        images, rois, output_size=size, sampling_ratio=sampling_ratio, aligned=True
-    )
+    crops = _crops(images, boxes, frames, size, sampling_ratio)
     mean = crops.new_tensor(IMAGENET_MEAN)[:, None, None]
     std = crops.new_tensor(IMAGENET_STD)[:, None, None]
     return (crops - mean) / std
@@ -40,12 +132,8 @@ def crop_images(
 
 def crop_masks(masks: Tensor, boxes: Tensor, size: int) -> Tensor:
     """Crops (K, 1, S, S) in [0, 1] of per-box masks (K, H, W)."""
-    rois = torch.cat(
-        [torch.arange(len(boxes), device=boxes.device)[:, None].to(boxes), boxes], dim=1
-    )
-    return roi_align(
-        masks[:, None].float(), rois, output_size=size, sampling_ratio=0, aligned=True
-    )
+    frames = torch.arange(len(boxes), device=boxes.device)
+    return _crops(masks[:, None], boxes, frames, size, 0)
 
 
 def jitter_boxes(

@@ -9,9 +9,13 @@ and the OpenVINO version, and compiled for the CPU in the Reconstructor's
 precision (``INFERENCE_PRECISION_HINT`` bf16 or f32; a CPU without bf16
 falls back to f32). The compiled model becomes the trunk's ``forward``: the
 module keeps its weights and its ``state_dict``; the rest of each network
-(RelationNet, heads, decoding) stays in PyTorch, in float32 (in bf16 it
-costs accuracy for little time: docs/results.md). ``"torch"`` runs the
-trunks eagerly. Inference only: a compiled trunk has no gradient. The converter's
+(RelationNet, heads, decoding) stays in PyTorch, in float32, but for its
+large linear layers (a million weights or more: RelationNet's keys and
+queries, ObjectNet's projection, HumanNet's regressor and pooling), which
+under ``"bf16"`` and ``"int8"`` read bfloat16 weights (:func:`use_bf16_linears`:
+a batch of a few rows is bound by reading the weights from memory, so half the
+bytes take half the time; docs/results.md). ``"torch"`` runs the trunks
+eagerly. Inference only: a compiled trunk has no gradient. The converter's
 usage telemetry is switched off (``OPENVINO_TELEMETRY_OPTOUT=1``) unless the
 user set that variable.
 
@@ -289,3 +293,34 @@ def use_runtime(
             module.forward = compile_trunk(module, input_shape, chosen, samples)
         elif chosen == "bf16":
             module.forward = AutocastForward(module)
+
+
+LARGE_LINEAR = 1_000_000  # weights of a linear layer that reads bf16 ones
+
+
+class Bf16Linear:
+    """A linear layer's forward on bfloat16 copies of its weight and bias:
+    the input rounded to bfloat16, the output float32 (the module keeps its
+    float32 tensors and ``state_dict``)."""
+
+    def __init__(self, module: nn.Linear) -> None:
+        self.weight = module.weight.detach().bfloat16()
+        self.bias = None if module.bias is None else module.bias.detach().bfloat16()
+
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        out = torch.nn.functional.linear(x.bfloat16(), self.weight, self.bias)
+        return out.float()
+
+
+def use_bf16_linears(network: nn.Module, precision: str) -> int:
+    """Under ``"bf16"`` and ``"int8"``, make each linear layer of ``network``
+    with ``LARGE_LINEAR`` weights or more run :class:`Bf16Linear`; under
+    ``"32"`` each runs its own. Returns how many read bfloat16."""
+    count = 0
+    for module in network.modules():
+        if isinstance(module, nn.Linear):
+            module.__dict__.pop("forward", None)
+            if precision != "32" and module.weight.numel() >= LARGE_LINEAR:
+                module.forward = Bf16Linear(module)
+                count += 1
+    return count
