@@ -10,6 +10,8 @@ from humanscene.geometry import (
     box_signed_distance,
     mesh_distance_below,
     mesh_signed_distance,
+    raised_box_signed_distance,
+    rotation_z,
 )
 
 
@@ -105,3 +107,20 @@ def test_distance_below_boxes_and_meshes():
     mesh = trimesh.creation.box(extents=[1, 1, 0.5]).apply_translation([0, 0, 0.25])
     from_mesh = mesh_distance_below(points[[0, 3]], mesh.vertices, mesh.faces)
     assert from_mesh[0] == pytest.approx(0.5) and math.isinf(from_mesh[1])
+
+
+def test_raised_points_take_the_distances_of_moved_points(rng):
+    points = torch.randn(40, 3, generator=rng)
+    boxes = Box3D(
+        torch.randn(5, 3, generator=rng) * 0.5,
+        torch.rand(5, 3, generator=rng) + 0.1,
+        rotation_z(torch.randn(5, generator=rng)),
+    )
+    rises = torch.linspace(-0.5, 0.5, 7)
+    expected = torch.stack(
+        [box_signed_distance(points + torch.tensor([0.0, 0, r]), boxes) for r in rises]
+    )
+    got = raised_box_signed_distance(points, boxes, rises)
+    assert got.shape == (7, 40, 5)
+    assert torch.allclose(got, expected, atol=1e-5)
+    assert (got < 0).any() and (got > 0).any()  # inside and outside both seen

@@ -19,6 +19,7 @@ from humanscene.geometry.sdf import (
     box_signed_distance,
     mesh_distance_below,
     mesh_signed_distance,
+    raised_box_signed_distance,
 )
 from humanscene.geometry.transforms import (
     camera_to_world,
@@ -47,6 +48,7 @@ __all__ = [
     "mesh_distance_below",
     "mesh_signed_distance",
     "project",
+    "raised_box_signed_distance",
     "projected_box",
     "ray_directions",
     "rot6d_to_matrix",

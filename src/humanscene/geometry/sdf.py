@@ -38,6 +38,21 @@ def box_signed_distance(points: Tensor, boxes: Box3D) -> Tensor:
     return outside + inside
 
 
+def raised_box_signed_distance(points: Tensor, boxes: Box3D, rises: Tensor) -> Tensor:
+    """:func:`box_signed_distance` of points (N, 3) raised by each of
+    ``rises`` (G,) metres to upright boxes (M,) (turned about z alone, as
+    furniture is): (G, N, M). The horizontal part is computed once, only the
+    vertical one per rise."""
+    local = _to_box_frame(points, boxes)  # (N, M, 3)
+    half = boxes.size / 2
+    q = local[..., :2].abs() - half[:, :2]  # (N, M, 2)
+    flat = q.clamp_min(0).square().sum(-1)
+    side = q.amax(-1)
+    qz = (local[..., 2] + rises[:, None, None]).abs() - half[:, 2]  # (G, N, M)
+    outside = (flat + qz.clamp_min(0).square()).sqrt()
+    return outside + torch.maximum(side, qz).clamp_max(0)
+
+
 def box_distance_below(points: Tensor, boxes: Box3D) -> Tensor:
     """Distance straight down (-z) from each point to each box, by the slab method.
 

@@ -34,7 +34,7 @@ from torch import Tensor
 from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.rotations import rotation_z
-from humanscene.geometry.sdf import box_signed_distance
+from humanscene.geometry.sdf import box_signed_distance, raised_box_signed_distance
 from humanscene.geometry.transforms import invert_rigid, project, transform_points
 from humanscene.physics.terms import (
     PartLayout,
@@ -153,12 +153,11 @@ def _lifted(
     where they are): a body sunk deep into a bed rises out of it before the
     steps, which move a few centimetres each."""
     lifts = LIFTS.to(body)
-    points = body[None] + lifts[:, None, None, None] * torch.tensor([0.0, 0, 1])
-    distance = points[..., 2]  # (G, P, N)
+    distance = body[None, ..., 2] + lifts[:, None, None]  # (G, P, N)
     cost = torch.zeros(distance.shape[:2])  # (G, P)
     if parts is not None and len(parts):
-        to_parts = box_signed_distance(points.reshape(-1, 3), parts).amin(-1)
-        to_parts = to_parts.view(distance.shape)
+        to_parts = raised_box_signed_distance(body.reshape(-1, 3), parts, lifts)
+        to_parts = to_parts.amin(-1).view(distance.shape)
         if config.lift_floor:
             to_parts = torch.minimum(distance, to_parts)
         cost = config.penetration * penetration(to_parts, config.contact_depth)
