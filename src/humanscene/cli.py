@@ -446,9 +446,10 @@ def run_pack_command(args: argparse.Namespace) -> int:
 def _inference_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--precision", choices=["bf16", "32", "int8"], default="bf16",
-        help="bf16: the image trunks in bfloat16, the rest float32 (default); "
-        "32: all float32; int8: the trunks quantized (openvino; calibrated "
-        "once on synthetic rooms, then cached)",
+        help="bf16: the image trunks and the large linear layers in bfloat16, "
+        "the rest float32 (default); 32: all float32; int8: the trunks "
+        "quantized (openvino; calibrated once on synthetic rooms, then "
+        "cached), the large linear layers bfloat16",
     )  # fmt: skip
     parser.add_argument(
         "--refine", action=argparse.BooleanOptionalAction, default=True,

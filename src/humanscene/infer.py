@@ -175,8 +175,10 @@ class Reconstructor:
             ``load_human_net``).
         body: the body model HumanNet was trained with.
         precision: ``"bf16"`` (the image trunks in bfloat16, but HumanNet's
-            and LayoutNet's EfficientNet-Lite0; the rest in float32), ``"32"``, or
-            ``"int8"`` (OpenVINO: the trunks quantized, the rest float32).
+            and LayoutNet's EfficientNet-Lite0, and the large linear layers'
+            weights, :func:`~humanscene.models.runtime.use_bf16_linears`; the
+            rest in float32), ``"32"``, or ``"int8"`` (OpenVINO: the trunks
+            quantized, the large linear layers as under bf16, the rest float32).
         layout_net: optional LayoutNet (``load_layout_net``): without a camera
             pose, it gives the pose and the room's layout box.
         refine: the joint refinement's settings (:mod:`humanscene.physics.refine`),

@@ -65,14 +65,28 @@ def _axis_weights(
     return weights, first.tolist(), band
 
 
+CHUNK = 8  # crops resampled together, their bands padded to the largest
+
+
 def resample(
     images: Tensor, boxes: Tensor, frames: Tensor, size: int, sampling_ratio: int = 0
 ) -> Tensor:
     """(K, C, S, S) float32: ``roi_align(images, [frames, boxes], size,
     sampling_ratio, aligned=True)`` as ``rows @ patch @ columns`` per crop,
     where the patch is the band of the image its samples read (one slice per
-    crop) and ``rows``, ``columns`` the samples' bilinear weights, averaged;
-    equal to roi_align to float32 rounding. images (N, C, H, W), any dtype."""
+    crop, ``CHUNK`` crops padded to one size) and ``rows``, ``columns`` the
+    samples' bilinear weights, averaged; equal to roi_align to float32
+    rounding. images (N, C, H, W), any dtype."""
+    return torch.cat([
+        _resample_chunk(images, boxes[k:k + CHUNK], frames[k:k + CHUNK], size,
+                        sampling_ratio)
+        for k in range(0, len(boxes), CHUNK)
+    ])  # fmt: skip
+
+
+def _resample_chunk(
+    images: Tensor, boxes: Tensor, frames: Tensor, size: int, sampling_ratio: int
+) -> Tensor:
     height, width = images.shape[-2:]
     x1, y1, x2, y2 = boxes.float().unbind(1)
     extent = torch.stack([x2 - x1, y2 - y1])
@@ -100,18 +114,11 @@ def resample(
     )
 
 
-CHUNK = 8  # crops resampled together, their bands padded to the largest
-
-
 def _crops(
     images: Tensor, boxes: Tensor, frames: Tensor, size: int, sampling_ratio: int
 ) -> Tensor:
     if len(boxes) and images.device.type == "cpu":
-        return torch.cat([
-            resample(images, boxes[k:k + CHUNK], frames[k:k + CHUNK], size,
-                     sampling_ratio)
-            for k in range(0, len(boxes), CHUNK)
-        ])  # fmt: skip
+        return resample(images, boxes, frames, size, sampling_ratio)
     rois = torch.cat([frames[:, None].to(boxes), boxes], dim=1)
     return roi_align(
         images.float(), rois.float(), output_size=size,
