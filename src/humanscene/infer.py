@@ -228,7 +228,7 @@ class Reconstructor:
         use_runtime(trunks, self.runtime, precision, samples)
         for network in (self.object_net, self.human_net, self.layout_net):
             if network is not None:
-                use_bf16_linears(network, precision)
+                use_bf16_linears(network, precision, [m for m, _ in trunks])
 
     @classmethod
     def from_checkpoint(
@@ -512,7 +512,8 @@ class Reconstructor:
             vertices_cam.shape
         )
         masked = [p for p, f in enumerate(seen) if f is not None and f.mask is not None]
-        if masked:  # only the bodies with a mask to score are drawn
+        silhouettes = {}  # only the bodies with a mask to score are drawn
+        if masked:
             drawn = self._silhouettes(vertices_world[masked], camera)
             silhouettes = dict(zip(masked, drawn, strict=True))
         scores = []

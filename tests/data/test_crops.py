@@ -70,3 +70,12 @@ def test_resample_takes_roi_aligns_samples(rng):
         aligned=True,
     )
     assert torch.allclose(crop_masks(masks, boxes, 8), expected, atol=1e-5)
+
+
+def test_no_boxes_give_no_crops():
+    images = torch.rand(1, 3, 20, 30)
+    crops = resample(images, torch.zeros(0, 4), torch.zeros(0, dtype=torch.long), 8)
+    assert crops.shape == (0, 3, 8, 8)
+    assert crop_images(
+        images, torch.zeros(0, 4), torch.zeros(0, dtype=torch.long), 8
+    ).shape == (0, 3, 8, 8)

@@ -226,3 +226,13 @@ def test_large_linear_layers_read_bf16_weights_under_bf16_and_int8():
     assert use_bf16_linears(network, "32") == 0
     assert torch.equal(network(x), expected)
     assert all(torch.equal(v, network.state_dict()[k]) for k, v in state.items())
+
+
+def test_the_trunks_linear_layers_stay_as_they_are():
+    network = torch.nn.ModuleDict({
+        "trunk": torch.nn.Sequential(torch.nn.Linear(1000, LARGE_LINEAR // 1000)),
+        "head": torch.nn.Linear(1000, LARGE_LINEAR // 1000),
+    })  # fmt: skip
+    assert use_bf16_linears(network, "bf16", [network["trunk"]]) == 1
+    assert isinstance(network["head"].forward, Bf16Linear)
+    assert "forward" not in vars(network["trunk"][0])

@@ -77,6 +77,8 @@ def resample(
     crop, ``CHUNK`` crops padded to one size) and ``rows``, ``columns`` the
     samples' bilinear weights, averaged; equal to roi_align to float32
     rounding. images (N, C, H, W), any dtype."""
+    if len(boxes) == 0:
+        return images.new_zeros(0, images.shape[1], size, size, dtype=torch.float32)
     return torch.cat([
         _resample_chunk(images, boxes[k:k + CHUNK], frames[k:k + CHUNK], size,
                         sampling_ratio)

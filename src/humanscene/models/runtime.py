@@ -38,7 +38,7 @@ import os
 import shutil
 import tempfile
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -312,13 +312,18 @@ class Bf16Linear:
         return out.float()
 
 
-def use_bf16_linears(network: nn.Module, precision: str) -> int:
+def use_bf16_linears(
+    network: nn.Module, precision: str, trunks: Sequence[nn.Module] = ()
+) -> int:
     """Under ``"bf16"`` and ``"int8"``, make each linear layer of ``network``
     with ``LARGE_LINEAR`` weights or more run :class:`Bf16Linear`; under
-    ``"32"`` each runs its own. Returns how many read bfloat16."""
+    ``"32"`` each runs its own. The layers inside ``trunks`` are left alone
+    (:func:`use_runtime` runs those, and converts them as they are). Returns
+    how many read bfloat16."""
+    inside = {id(m) for trunk in trunks for m in trunk.modules()}
     count = 0
     for module in network.modules():
-        if isinstance(module, nn.Linear):
+        if isinstance(module, nn.Linear) and id(module) not in inside:
             module.__dict__.pop("forward", None)
             if precision != "32" and module.weight.numel() >= LARGE_LINEAR:
                 module.forward = Bf16Linear(module)
