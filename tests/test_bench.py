@@ -3,7 +3,12 @@ import json
 import pytest
 import torch
 
-from humanscene.bench import bench_frame, run_bench
+from humanscene.bench import (
+    MATRIX_FEATURES,
+    bench_frame,
+    cpu_description,
+    run_bench,
+)
 from humanscene.cli import main
 
 
@@ -20,8 +25,12 @@ def test_the_bench_frame_is_deterministic_and_in_the_image():
 def test_a_tiny_bench_times_both_configurations():
     torch.manual_seed(0)
     result = run_bench(frames=1, warmup=0, width=96, height=64)
-    assert set(result) == {"reference", "runtime", "paper", "shipped"}
+    assert set(result) == {"reference", "runtime", "cpu", "paper", "shipped"}
     assert result.pop("runtime") == "torch"  # $HUMANSCENE_RUNTIME in conftest
+    cpu = result.pop("cpu")
+    assert (
+        cpu["name"] and cpu["cores"] >= 1 and set(cpu["matrix"]) <= set(MATRIX_FEATURES)
+    )
     reference = result.pop("reference")["median_s"]
     for row in result.values():
         assert 0 < row["median_s"] <= row["p90_s"] + 1e-9
@@ -65,10 +74,11 @@ def test_the_reference_is_timed_between_the_frames():
 def test_bench_json(capsys):
     assert main(["bench", "--json", "--frames", "1", "--size", "320x240"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert set(result) == {"reference", "runtime", "paper", "shipped"}
+    assert set(result) == {"reference", "runtime", "cpu", "paper", "shipped"}
     assert result["paper"]["ratio"] > 0
     assert main(["bench", "--frames", "1", "--size", "320x240"]) == 0
-    assert "x reference" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "x reference" in text and f"on {result['cpu']['name']}" in text
     assert main(["bench", "--frames", "0"]) == 2
 
 
@@ -87,3 +97,15 @@ def test_the_paper_configuration_has_the_same_weights_every_launch(anny_body):
                  (first.human_net, second.human_net)):  # fmt: skip
         state = b.state_dict()
         assert all(torch.equal(v, state[k]) for k, v in a.state_dict().items())
+
+
+def test_the_cpu_is_read_from_cpuinfo():
+    cpuinfo = (
+        "processor\t: 0\nmodel name\t: AMD EPYC\n"
+        "flags\t\t: fpu avx2 avx512f avx512_bf16 avx512_vnni\n\n"
+        "processor\t: 1\nmodel name\t: AMD EPYC\n"
+    )
+    cpu = cpu_description(cpuinfo)
+    assert cpu["name"] == "AMD EPYC"
+    assert cpu["matrix"] == ["avx512_bf16", "avx512_vnni"]
+    assert cpu_description("")["matrix"] == []

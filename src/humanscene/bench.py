@@ -13,13 +13,18 @@ body model), ``keypoint_fit`` (the body onto BlazePose's torso keypoints, unless
 refinement is off), ``consistency`` (the body rendered against BlazePose's
 view), ``objects`` (crops, ObjectNet, box decoding), ``refine`` (the
 joint refinement, unless turned off), ``furniture`` (each final box's
-template piece) and ``total``.
+template piece) and ``total``. The result names the CPU and the bf16 and
+int8 matrix instructions it has (:func:`cpu_description`): ratios to the
+reference compare between machines that share them.
 """
 
 from __future__ import annotations
 
+import os
+import platform
 import statistics
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -39,6 +44,28 @@ from humanscene.scene import Camera
 from humanscene.synth.calibration import calibration_frames
 
 CONFIGURATIONS = ("paper", "shipped")
+# the instructions bf16 and int8 matrix products run on, by their /proc/cpuinfo names
+MATRIX_FEATURES = ("amx_bf16", "amx_int8", "avx512_bf16", "avx512_vnni", "avx_vnni")
+
+
+def cpu_description(cpuinfo: str | None = None) -> dict:
+    """``{"name", "cores", "matrix"}``: the CPU's model name, its logical
+    cores and which of ``MATRIX_FEATURES`` it has (they set what bf16 and
+    int8 gain, so they tell which machines' ratios compare), from
+    ``/proc/cpuinfo`` where there is one."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            cpuinfo = ""
+    lines = (line.partition(":") for line in cpuinfo.splitlines())
+    fields = {key.strip(): value.strip() for key, _, value in lines if value}
+    flags = set(fields.get("flags", "").split())
+    return {
+        "name": fields.get("model name") or platform.processor() or "unknown",
+        "cores": os.cpu_count(),
+        "matrix": [f for f in MATRIX_FEATURES if f in flags],
+    }
 
 
 def bench_frame(width: int, height: int, objects: int = 8, seed: int = 0):
@@ -152,8 +179,9 @@ def run_bench(
     refine: bool = True,
     runtime: str | None = None,
 ) -> dict:
-    """``{"reference": {"median_s"}, "runtime", config: {"median_s", "p90_s",
-    "ratio", "load_s", "first_frame_s", "stages": {stage: median_s}}}``:
+    """``{"reference": {"median_s"}, "runtime", "cpu", config: {"median_s",
+    "p90_s", "ratio", "load_s", "first_frame_s", "stages": {stage: median_s}}}``
+    (``cpu``: :func:`cpu_description`):
     the configurations' frames and the reference's passes interleaved
     (:func:`interleaved`); ``ratio`` is a median over the reference's;
     ``load_s`` building the Reconstructor (the networks made and their
@@ -171,6 +199,7 @@ def run_bench(
         warmup,
     )  # fmt: skip
     out["runtime"] = reconstructors[CONFIGURATIONS[0]].runtime
+    out["cpu"] = cpu_description()
     for name in CONFIGURATIONS:
         out[name]["load_s"] = load[name]
     return out

@@ -68,6 +68,7 @@ def test_demo_bench_and_auc_tables():
     )
     bench = {
         "reference": {"median_s": 0.125}, "runtime": "openvino",
+        "cpu": {"name": "AMD EPYC", "cores": 2, "matrix": ["avx512_bf16"]},
         "light": {"median_s": 0.1, "p90_s": 0.12, "ratio": 0.8, "load_s": 2.5,
                   "first_frame_s": 0.5, "stages": {"human": 0.05, "refine": 0.02}},
     }  # fmt: skip
@@ -76,7 +77,7 @@ def test_demo_bench_and_auc_tables():
         "| light | 0.100 | 0.120 | 0.80 | 2.50 | 0.500 | 0.050 | 0.000 | 0.020 |"
         in text
     )
-    assert "trunks on openvino" in text
+    assert "trunks on openvino" in text and "on AMD EPYC (avx512_bf16)" in text
     assert "ResNet-34, 8 crops of 256 px): 0.125 s" in text
     auc = auc_markdown({"auc": {"yaw": {"30": 0.91}, "swap": {"1": 0.5}}})
     assert "| yaw | 30 deg | 0.910 |" in auc and "| swap | 1 | 0.500 |" in auc

@@ -222,10 +222,17 @@ def bench_markdown(
     reference = result["reference"]["median_s"]
     head = f"{frames} frames of one person and 8 objects at {size}, {precision}, "
     head += f"trunks on {result.get('runtime', 'torch')}, "
-    head += f"{threads} threads (seconds per frame); reference (torchvision's "
+    head += f"{threads} threads (seconds per frame)"
+    if "cpu" in result:
+        cpu = result["cpu"]
+        matrix = ", ".join(cpu["matrix"]) or "no bf16 or int8 matrix instructions"
+        head += f" on {cpu['name']} ({matrix})"
+    head += "; reference (torchvision's "
     head += f"ResNet-34, 8 crops of 256 px): {reference:.3f} s\n\n"
-    rows = {k: row for k, row in result.items() if isinstance(row, dict)}
-    rows.pop("reference")
+    rows = {
+        k: row for k, row in result.items()
+        if isinstance(row, dict) and "ratio" in row
+    }  # fmt: skip
     return head + markdown_table(
         ["configuration", "median", "p90", "x reference", "load", "first frame",
          "human", "objects", "refine"],
