@@ -79,3 +79,25 @@ def test_no_boxes_give_no_crops():
     assert crop_images(
         images, torch.zeros(0, 4), torch.zeros(0, dtype=torch.long), 8
     ).shape == (0, 3, 8, 8)
+
+
+def test_large_patches_are_resampled_a_few_at_a_time(monkeypatch, rng):
+    from humanscene.data import crops
+
+    images = torch.rand(1, 3, 40, 50, generator=rng)
+    boxes = torch.tensor([[0.0, 0, 50, 40], [5, 5, 45, 35], [1, 2, 30, 38]])
+    frames = torch.zeros(3, dtype=torch.long)
+    whole = resample(images, boxes, frames, 12)
+    monkeypatch.setattr(crops, "PATCH_LIMIT", 3 * 40 * 50)  # one crop's band
+    calls = []
+    chunk = crops._resample_chunk
+
+    def counted(*args):
+        calls.append(len(args[1]))
+        return chunk(*args)
+
+    monkeypatch.setattr(crops, "_resample_chunk", counted)
+    assert torch.allclose(resample(images, boxes, frames, 12), whole, atol=1e-6)
+    assert calls == [3, 1, 2, 1, 1]  # halved until each crop stands alone
+    rois = torch.cat([frames[:, None].float(), boxes], 1)
+    assert torch.allclose(whole, roi_align(images, rois, 12, aligned=True), atol=1e-5)

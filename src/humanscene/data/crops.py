@@ -66,6 +66,7 @@ def _axis_weights(
 
 
 CHUNK = 8  # crops resampled together, their bands padded to the largest
+PATCH_LIMIT = 2**24  # values in a chunk's patches (64 MB); a larger chunk is halved
 
 
 def resample(
@@ -99,6 +100,12 @@ def _resample_chunk(
     )
     rows, top, tall = _axis_weights(y1 - 0.5, extent[1], size, grid[1], height)
     columns, left, wide = _axis_weights(x1 - 0.5, extent[0], size, grid[0], width)
+    if len(boxes) > 1 and len(boxes) * images.shape[1] * tall * wide > PATCH_LIMIT:
+        half = len(boxes) // 2  # large boxes in a large photo: fewer at a time
+        return torch.cat([
+            _resample_chunk(images, boxes[:half], frames[:half], size, sampling_ratio),
+            _resample_chunk(images, boxes[half:], frames[half:], size, sampling_ratio),
+        ])  # fmt: skip
     patches = torch.stack([
         images[f, :, y:y + tall, x:x + wide]
         for f, y, x in zip(frames.tolist(), top, left, strict=True)
