@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import functools
 import statistics
-import time
+import timeit
 
 import torch
 from torchvision.ops import roi_align
@@ -21,16 +21,6 @@ from torchvision.ops import roi_align
 from humanscene.bench import bench_frame
 from humanscene.data.crops import image_tensor, resample
 from humanscene.models.human_net import person_crop_boxes
-
-
-def median_ms(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times) * 1e3
 
 
 def cases():
@@ -78,8 +68,10 @@ def main() -> None:
         )
         separable = functools.partial(resample, images, boxes, frames, size, sampling)
         difference = float((torchvision() - separable()).abs().max())
-        before = median_ms(torchvision, args.repeats)
-        after = median_ms(separable, args.repeats)
+        before, after = (
+            statistics.median(timeit.repeat(f, number=1, repeat=args.repeats)) * 1e3
+            for f in (torchvision, separable)
+        )
         print(f"| {name} | {before:.1f} | {after:.1f} | {difference:.1e} |")
 
 
