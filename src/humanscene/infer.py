@@ -223,12 +223,13 @@ class Reconstructor:
         self._pose_finder = None
         self._renderer = None
         samples = None
+        modules = [m for m, _ in trunks]
         if precision == "int8":
-            samples = TrunkSamples(self, [m for m, _ in trunks], calibration)
+            samples = TrunkSamples(self, modules, calibration)
         use_runtime(trunks, self.runtime, precision, samples)
         for network in (self.object_net, self.human_net, self.layout_net):
             if network is not None:
-                use_bf16_linears(network, precision, [m for m, _ in trunks])
+                use_bf16_linears(network, precision, modules)
 
     @classmethod
     def from_checkpoint(

@@ -10,8 +10,8 @@ HumanNet's crops do (docs/results.md compares the two).
 
 On the CPU the same samples are taken as two matrix products per crop
 (:func:`resample`: roi_align's bilinear weights and sample averaging are
-separable along the axes), 2-4x faster than torchvision's CPU kernel; other
-devices use roi_align itself.
+separable along the axes), up to 2.5x faster than torchvision's CPU kernel
+(as fast for a shrunk person crop); other devices use roi_align itself.
 """
 
 from __future__ import annotations
@@ -65,8 +65,8 @@ def _axis_weights(
     return weights, first.tolist(), band
 
 
-CHUNK = 8  # crops resampled together, their bands padded to the largest
-PATCH_LIMIT = 2**24  # values in a chunk's patches (64 MB); a larger chunk is halved
+CHUNK = 8  # most crops resampled together, their bands padded to the largest
+PATCH_LIMIT = 2**24  # most values in a chunk's patches (64 MB)
 
 
 def resample(
@@ -75,21 +75,21 @@ def resample(
     """(K, C, S, S) float32: ``roi_align(images, [frames, boxes], size,
     sampling_ratio, aligned=True)`` as ``rows @ patch @ columns`` per crop,
     where the patch is the band of the image its samples read (one slice per
-    crop, ``CHUNK`` crops padded to one size) and ``rows``, ``columns`` the
+    crop, a few crops padded to one size) and ``rows``, ``columns`` the
     samples' bilinear weights, averaged; equal to roi_align to float32
     rounding. images (N, C, H, W), any dtype."""
     if len(boxes) == 0:
         return images.new_zeros(0, images.shape[1], size, size, dtype=torch.float32)
-    return torch.cat([
-        _resample_chunk(images, boxes[k:k + CHUNK], frames[k:k + CHUNK], size,
-                        sampling_ratio)
-        for k in range(0, len(boxes), CHUNK)
-    ])  # fmt: skip
+    return _resample_chunk(images, boxes, frames, size, sampling_ratio)
 
 
 def _resample_chunk(
     images: Tensor, boxes: Tensor, frames: Tensor, size: int, sampling_ratio: int
 ) -> Tensor:
+    """:func:`resample` of at least one crop, halved until at most ``CHUNK``
+    crops, whose patches hold at most ``PATCH_LIMIT`` values, go together."""
+    if len(boxes) > CHUNK:
+        return _halves(images, boxes, frames, size, sampling_ratio)
     height, width = images.shape[-2:]
     x1, y1, x2, y2 = boxes.float().unbind(1)
     extent = torch.stack([x2 - x1, y2 - y1])
@@ -101,11 +101,7 @@ def _resample_chunk(
     rows, top, tall = _axis_weights(y1 - 0.5, extent[1], size, grid[1], height)
     columns, left, wide = _axis_weights(x1 - 0.5, extent[0], size, grid[0], width)
     if len(boxes) > 1 and len(boxes) * images.shape[1] * tall * wide > PATCH_LIMIT:
-        half = len(boxes) // 2  # large boxes in a large photo: fewer at a time
-        return torch.cat([
-            _resample_chunk(images, boxes[:half], frames[:half], size, sampling_ratio),
-            _resample_chunk(images, boxes[half:], frames[half:], size, sampling_ratio),
-        ])  # fmt: skip
+        return _halves(images, boxes, frames, size, sampling_ratio)  # large boxes
     patches = torch.stack([
         images[f, :, y:y + tall, x:x + wide]
         for f, y, x in zip(frames.tolist(), top, left, strict=True)
@@ -121,6 +117,16 @@ def _resample_chunk(
     return (down.reshape(count, channels * size, wide) @ columns).view(
         count, channels, size, size
     )
+
+
+def _halves(
+    images: Tensor, boxes: Tensor, frames: Tensor, size: int, sampling_ratio: int
+) -> Tensor:
+    half = len(boxes) // 2
+    return torch.cat([
+        _resample_chunk(images, boxes[:half], frames[:half], size, sampling_ratio),
+        _resample_chunk(images, boxes[half:], frames[half:], size, sampling_ratio),
+    ])  # fmt: skip
 
 
 def _crops(
