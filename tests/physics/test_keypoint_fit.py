@@ -1,8 +1,15 @@
 import torch
 
-from humanscene.geometry.rotations import axis_angle_to_matrix
+from humanscene.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from humanscene.geometry.transforms import project
-from humanscene.physics.keypoint_fit import fit_to_keypoints
+from humanscene.physics.keypoint_fit import (
+    HEAD_JOINT,
+    TORSO,
+    KeypointFitConfig,
+    _residuals,
+    fit_to_keypoints,
+    torso_targets,
+)
 
 K = torch.tensor([[600.0, 0, 320], [0, 600, 240], [0, 0, 1]])
 
@@ -67,3 +74,53 @@ def test_a_person_seen_at_fewer_than_three_torso_points_is_left_alone():
     assert fit.fitted.tolist() == [False, False]
     assert torch.equal(fit.rotation, torch.eye(3).expand(2, 3, 3))
     assert torch.equal(fit.translation, torch.zeros(2, 3))
+
+
+def test_the_fit_reaches_the_least_energy_l_bfgs_finds():
+    """Six people, each turned up to 0.5 rad and moved up to 0.5 m from where
+    noisy keypoints put them, one with a hip unseen: Levenberg-Marquardt ends
+    at the energy (image error plus priors) that L-BFGS, run long from the
+    same start, reaches, and at its turn and move within a millimetre."""
+    generator = torch.Generator().manual_seed(3)
+    count = 6
+    joints = standing_joints().repeat(count, 1, 1)
+    joints[..., 0] += torch.linspace(-1.5, 1.5, count)[:, None]
+    pelvis = joints[:, 0]
+    turn = torch.randn(count, 3, generator=generator) * 0.3
+    true = (joints - pelvis[:, None]) @ axis_angle_to_matrix(turn).transpose(1, 2)
+    true = true + pelvis[:, None] + torch.randn(count, 1, 3, generator=generator) * 0.3
+    keypoints = torch.cat([keypoints_of(true[p : p + 1]) for p in range(count)])
+    keypoints[..., :2] += torch.randn(count, 33, 2, generator=generator) * 4.0
+    keypoints[0, 23, 2] = 0.0
+    boxes = torch.tensor([[100.0, 0, 400, 480]]).expand(count, 4)
+    fit = fit_to_keypoints(joints, keypoints, boxes, K)
+    assert fit.fitted.all()
+
+    _, targets, seen = torso_targets(keypoints)
+    weight = seen.double()
+    data = (
+        joints[:, [*TORSO.values(), HEAD_JOINT]].double(), pelvis.double(),
+        targets.double(), (weight / weight.sum(1, keepdim=True)).sqrt(),
+        torch.full((count,), 480.0, dtype=torch.float64), K.double(),
+        KeypointFitConfig(),
+    )  # fmt: skip
+    x = torch.zeros(count, 6, dtype=torch.float64, requires_grad=True)
+    optimiser = torch.optim.LBFGS(
+        [x], max_iter=500, tolerance_grad=1e-12, tolerance_change=1e-15,
+        line_search_fn="strong_wolfe",
+    )  # fmt: skip
+
+    def closure():
+        optimiser.zero_grad()
+        energy = _residuals(x, *data).square().sum()
+        energy.backward()
+        return energy
+
+    optimiser.step(closure)
+    found = torch.cat(
+        [matrix_to_axis_angle(fit.rotation.double()), fit.translation.double()], -1
+    )
+    ours = _residuals(found, *data).square().sum(-1)
+    theirs = _residuals(x.detach(), *data).square().sum(-1)
+    assert (ours <= theirs * (1 + 1e-6) + 1e-12).all(), (ours, theirs)
+    assert (found[:, 3:] - x.detach()[:, 3:]).abs().max() < 1e-3

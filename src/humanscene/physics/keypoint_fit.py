@@ -6,9 +6,9 @@ reads them, each person BlazePose sees with at least ``min_points`` torso
 keypoints (shoulders, hips, and the head as the midpoint of the ears) is
 turned about its pelvis and moved so that its projected torso joints land on
 them: SMPLify's first stage (global orientation and translation fitted to the
-torso joints), on the rigid body, by L-BFGS, with priors on the turn and the
-move. The limbs stay out: their pose is the network's, and a wrong arm would
-turn the whole body.
+torso joints), on the rigid body, by Levenberg-Marquardt, with priors on the
+turn and the move. The limbs stay out: their pose is the network's, and a
+wrong arm would turn the whole body.
 """
 
 from __future__ import annotations
@@ -28,6 +28,9 @@ HEAD_JOINT = 15  # the head joint, between the ears
 PELVIS = 0
 MIN_VISIBILITY = 0.5
 MIN_DEPTH = 0.05  # metres
+DIFFERENCE = 1e-5  # the central differences' step, radians and metres
+CONVERGED = 1e-5  # the largest step (radians, metres) that ends the fit: 0.01 mm
+DAMPING = 1.0  # the first damping (of the normal matrix's diagonal): cautious steps
 
 
 @dataclass
@@ -44,7 +47,9 @@ class KeypointFitConfig:
     prior: float = 0.01
     """Weight of the priors against the mean squared image error over the
     box's longer side."""
-    iterations: int = 50
+    iterations: int = 20
+    """Levenberg-Marquardt iterations at most (it stops earlier once no
+    parameter moves by ``CONVERGED``)."""
 
 
 @dataclass
@@ -85,6 +90,31 @@ def torso_targets(keypoints: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     return joints, targets, visibility >= MIN_VISIBILITY
 
 
+def _residuals(
+    x: Tensor,
+    points: Tensor,
+    pelvis: Tensor,
+    targets: Tensor,
+    root_weight: Tensor,
+    side: Tensor,
+    K: Tensor,
+    config: KeypointFitConfig,
+) -> Tensor:
+    """The fit's residuals (..., P, 2T + 6) for turns and moves ``x`` (..., P,
+    6): image errors over the box's side, each scaled by the root of its
+    keypoint's share of the seen ones, then the priors; their squares sum to
+    the fit's energy."""
+    turn, move = x[..., :3], x[..., 3:]
+    centred = points - pelvis[:, None]
+    moved = centred @ axis_angle_to_matrix(turn).transpose(-1, -2)
+    moved = moved + (pelvis + move)[..., None, :]
+    moved = torch.cat([moved[..., :2], moved[..., 2:].clamp_min(MIN_DEPTH)], -1)
+    error = (project(moved, K) - targets) / side[:, None, None]
+    data = (error * root_weight[..., None]).flatten(-2)
+    prior = config.prior**0.5 * torch.cat([turn / config.turn, move / config.move], -1)
+    return torch.cat([data, prior], -1)
+
+
 def fit_to_keypoints(
     joints_cam: Tensor,
     keypoints: Tensor,
@@ -93,6 +123,10 @@ def fit_to_keypoints(
     config: KeypointFitConfig | None = None,
 ) -> KeypointFit:
     """Fit each person's rigid turn and move (see the module docstring).
+
+    Levenberg-Marquardt over the six parameters of each person, all people at
+    once (damping per person; Jacobians by central differences, every
+    person's 13 evaluations in one batched call; float64).
 
     Args:
         joints_cam: (P, J, 3) the bodies' joints, camera frame.
@@ -110,37 +144,37 @@ def fit_to_keypoints(
     if not fitted.any():
         return KeypointFit(rotation, translation, fitted)
     chosen = fitted.nonzero()[:, 0]
-    points = joints_cam[chosen][:, joints].float().detach()
-    pelvis = joints_cam[chosen, PELVIS].float().detach()
-    targets, weight = targets[chosen], seen[chosen].float()
-    side = (boxes[chosen, 2:] - boxes[chosen, :2]).amax(-1).float().clamp_min(1.0)
-    K = K.float()
-    turn = torch.zeros(len(chosen), 3, requires_grad=True)
-    move = torch.zeros(len(chosen), 3, requires_grad=True)
-
-    def energy() -> Tensor:
-        moved = turned_and_moved(points, pelvis, axis_angle_to_matrix(turn), move)
-        moved = torch.cat([moved[..., :2], moved[..., 2:].clamp_min(MIN_DEPTH)], -1)
-        error = (project(moved, K) - targets).norm(dim=-1) / side[:, None]
-        data = (weight * error.square()).sum(1) / weight.sum(1)
-        prior = (turn / config.turn).square().sum(1) + (
-            move / config.move
-        ).square().sum(1)
-        return (data + config.prior * prior).sum()
-
-    optimiser = torch.optim.LBFGS(
-        [turn, move], lr=1.0, max_iter=config.iterations,
-        line_search_fn="strong_wolfe",
-    )  # fmt: skip
-
-    def closure() -> Tensor:
-        optimiser.zero_grad(set_to_none=True)
-        total = energy()
-        total.backward()
-        return total
-
-    with torch.enable_grad():
-        optimiser.step(closure)
-    rotation[chosen] = axis_angle_to_matrix(turn.detach())
-    translation[chosen] = move.detach()
+    f64 = torch.float64
+    weight = seen[chosen].to(f64)
+    side = (boxes[chosen, 2:] - boxes[chosen, :2]).amax(-1).to(f64).clamp_min(1.0)
+    data = (
+        joints_cam[chosen][:, joints].detach().to(f64),
+        joints_cam[chosen, PELVIS].detach().to(f64),
+        targets[chosen].to(f64),
+        (weight / weight.sum(1, keepdim=True)).sqrt(),
+        side,
+        K.to(f64),
+        config,
+    )
+    x = torch.zeros(len(chosen), 6, dtype=f64)
+    step = DIFFERENCE * torch.eye(6, dtype=f64)
+    probes = torch.cat([torch.zeros(1, 6, dtype=f64), step, -step])[:, None]
+    damping = torch.full((len(chosen), 1, 1), DAMPING, dtype=f64)
+    for _ in range(config.iterations):
+        residuals = _residuals(x + probes, *data)  # (13, P, R)
+        jacobian = (residuals[1:7] - residuals[7:]) / (2 * DIFFERENCE)
+        jacobian = jacobian.permute(1, 2, 0)  # (P, R, 6)
+        normal = jacobian.transpose(1, 2) @ jacobian  # (P, 6, 6)
+        gradient = jacobian.transpose(1, 2) @ residuals[0, ..., None]
+        damped = normal + damping * torch.diag_embed(normal.diagonal(0, 1, 2) + 1e-12)
+        delta = -torch.linalg.solve(damped, gradient)[..., 0]
+        energy = residuals[0].square().sum(-1)
+        better = _residuals(x + delta, *data).square().sum(-1) < energy
+        x = torch.where(better[:, None], x + delta, x)
+        damping = torch.where(better[:, None, None], damping / 10, damping * 10)
+        damping = damping.clamp(1e-9, 1e9)
+        if float(delta.abs().amax()) < CONVERGED:
+            break
+    rotation[chosen] = axis_angle_to_matrix(x[:, :3]).float()
+    translation[chosen] = x[:, 3:].float()
     return KeypointFit(rotation, translation, fitted)
