@@ -71,10 +71,11 @@ class KeypointFit:
 def turned_and_moved(
     points: Tensor, pelvis: Tensor, rotation: Tensor, translation: Tensor
 ) -> Tensor:
-    """Points (P, N, 3) turned by ``rotation`` (P, 3, 3) about ``pelvis``
-    (P, 3) and moved by ``translation`` (P, 3)."""
+    """Points (P, N, 3) turned by ``rotation`` (..., P, 3, 3) about ``pelvis``
+    (P, 3) and moved by ``translation`` (..., P, 3): (..., P, N, 3)."""
     centred = points - pelvis[:, None]
-    return centred @ rotation.transpose(1, 2) + (pelvis + translation)[:, None]
+    moved = centred @ rotation.transpose(-1, -2)
+    return moved + (pelvis + translation)[..., None, :]
 
 
 def torso_targets(keypoints: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -105,9 +106,7 @@ def _residuals(
     keypoint's share of the seen ones, then the priors; their squares sum to
     the fit's energy."""
     turn, move = x[..., :3], x[..., 3:]
-    centred = points - pelvis[:, None]
-    moved = centred @ axis_angle_to_matrix(turn).transpose(-1, -2)
-    moved = moved + (pelvis + move)[..., None, :]
+    moved = turned_and_moved(points, pelvis, axis_angle_to_matrix(turn), move)
     moved = torch.cat([moved[..., :2], moved[..., 2:].clamp_min(MIN_DEPTH)], -1)
     error = (project(moved, K) - targets) / side[:, None, None]
     data = (error * root_weight[..., None]).flatten(-2)
