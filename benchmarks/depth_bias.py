@@ -24,21 +24,9 @@ import torch
 from humanscene.constants import interaction_kind
 from humanscene.data.detections import Detections
 from humanscene.evaluate import dataset_frames
-from humanscene.geometry.transforms import world_to_camera
 from humanscene.infer import Reconstructor
+from humanscene.metrics.evaluator import camera_bodies
 from humanscene.synth.calibration import calibration_frames
-
-
-def camera_joints(scene, body) -> torch.Tensor:
-    """(P, 24, 3) the scene's people's joints in its camera frame."""
-    humans = scene.humans
-    with torch.no_grad():
-        out = body(
-            torch.stack([h.pose for h in humans]).float(),
-            torch.stack([h.shape for h in humans]).float(),
-            torch.stack([h.transl for h in humans]).float(),
-        )
-    return world_to_camera(out.joints, scene.camera.world_from_camera.float())
 
 
 def scores(pred: torch.Tensor, true: torch.Tensor) -> dict[str, float]:
@@ -80,8 +68,8 @@ def main() -> None:
         pred = reconstructor(sample.image.numpy(), detections, sample.scene.camera)
         if not pred.humans:
             continue
-        joints = camera_joints(pred, reconstructor.body)
-        true = camera_joints(sample.scene, reconstructor.body)
+        _, joints = camera_bodies(pred, reconstructor.body)
+        _, true = camera_bodies(sample.scene, reconstructor.body)
         for p, human in enumerate(sample.scene.humans):
             row = scores(joints[p], true[p])
             rows[interaction_kind(human.interaction)].append(row)

@@ -90,6 +90,26 @@ def _finite_mean(values: Iterable[float]) -> float | None:
     return statistics.fmean(kept) if kept else None
 
 
+def camera_bodies(scene: Scene, body) -> tuple[Tensor, Tensor]:
+    """The scene's people in its camera frame: vertices (P, V, 3), joints
+    (P, 24, 3), through ``body``, the model their parameters are of."""
+    names = {h.body_model for h in scene.humans}
+    if body is None or names != {body.name}:
+        have = None if body is None else body.name
+        raise ValueError(
+            f"the scene's bodies are {sorted(names)}, the evaluator's {have}"
+        )
+    humans = scene.humans
+    with torch.no_grad():
+        out = body(
+            torch.stack([h.pose for h in humans]).float(),
+            torch.stack([h.shape for h in humans]).float(),
+            torch.stack([h.transl for h in humans]).float(),
+        )
+    pose = scene.camera.world_from_camera.float()
+    return world_to_camera(out.vertices, pose), world_to_camera(out.joints, pose)
+
+
 class Evaluator:
     """Accumulates metrics over reconstructed frames; :meth:`summary` reports.
 
@@ -111,25 +131,6 @@ class Evaluator:
         self.people: list[dict] = []
         self.frames: list[dict] = []
         self.contact_predictions: list[tuple[Tensor, Tensor]] = []
-
-    def _camera_bodies(self, scene: Scene):
-        """The scene's people in the camera frame: vertices (P, V, 3), joints
-        (P, 24, 3)."""
-        names = {h.body_model for h in scene.humans}
-        if self.body is None or names != {self.body.name}:
-            have = None if self.body is None else self.body.name
-            raise ValueError(
-                f"the scene's bodies are {sorted(names)}, the evaluator's {have}"
-            )
-        humans = scene.humans
-        with torch.no_grad():
-            out = self.body(
-                torch.stack([h.pose for h in humans]).float(),
-                torch.stack([h.shape for h in humans]).float(),
-                torch.stack([h.transl for h in humans]).float(),
-            )
-        pose = scene.camera.world_from_camera.float()
-        return world_to_camera(out.vertices, pose), world_to_camera(out.joints, pose)
 
     def add(self, pred: Scene, truth: Scene, seconds: float | None = None) -> dict:
         """Add one frame; returns its own row: the means of its objects' box
@@ -153,8 +154,8 @@ class Evaluator:
                     f"{len(pred.humans)} predicted people for {len(truth.humans)} "
                     "detections: people are matched by detection, one to one"
                 )
-            vertices, joints = self._camera_bodies(pred)
-            gt_vertices, gt_joints = self._camera_bodies(truth)
+            vertices, joints = camera_bodies(pred, self.body)
+            gt_vertices, gt_joints = camera_bodies(truth, self.body)
             count = len(truth.humans)
             people = self.add_people(
                 vertices, joints, gt_vertices, gt_joints,
