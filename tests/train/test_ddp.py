@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 
 from humanscene.data.synth import SynthDataset
@@ -21,6 +22,7 @@ def one_step(data: str, out: Path, devices: int, batch: int) -> list[dict]:
     return [torch.load(out / f"rank_{r}.pt") for r in range(devices)]
 
 
+@pytest.mark.slow  # three processes, each importing Lightning
 def test_two_ranks_take_the_step_of_one_with_the_whole_batch(synth_root, tmp_path):
     # 3 training frames of 3 objects and 1 of 4: the ranks' halves of the
     # batch hold 6 and 7 objects, so each rank's mean weighs by its share

@@ -159,6 +159,7 @@ def test_a_short_run_resumes_reloads_and_evaluates(synth_root, tmp_path, capsys)
         load_human_net(tmp_path / "checkpoints" / "last.ckpt")
 
 
+@pytest.mark.slow  # two training runs
 def test_the_contact_head_trains_alone_on_a_fixed_network(synth_root, tmp_path):
     base = tmp_path / "base"
     run_train_human(synth_root, base, tiny("epochs=1"), progress=False)
