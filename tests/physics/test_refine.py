@@ -159,3 +159,26 @@ def test_the_snap_rests_a_seated_body_on_its_seat(chair):
     parts = PartLayout.from_objects(objects).boxes(result.objects)
     nearest = float(scene_distance(moved[0, segments["gluteus"]], parts).min())
     assert abs(nearest + 0.002) < 1e-4
+
+
+def test_chairs_deep_in_one_another_end_apart(chair):
+    from humanscene.metrics.evaluator import overlapping_pairs
+    from humanscene.physics.refine import RefineConfig
+
+    objects = [chair(1.0), chair(1.15)]  # 0.35 m into one another: beyond the steps
+    boxes = Box3D.stack([o.box for o in objects])
+    corners = world_to_camera(boxes.corners(), POSE)
+    box2d = torch.cat([project(corners, K).amin(1), project(corners, K).amax(1)], -1)
+    body, segments = standing_body(sunk=0.0)
+
+    def refined(config: RefineConfig) -> Box3D:
+        return refine_scene(
+            body[:0], body[:0, :5], torch.zeros(0, 4), segments, boxes,
+            PartLayout.from_objects(objects), box2d, K, POSE, (640, 480), config,
+        ).objects  # fmt: skip
+
+    assert overlapping_pairs(refined(RefineConfig(separate=0)))[0] == 1
+    apart = refined(RefineConfig())
+    assert overlapping_pairs(apart)[0] == 0
+    assert float(apart.center[1, 0] - apart.center[0, 0]) > 0.4  # parted along x
+    assert torch.allclose(apart.center[:, 2], boxes.center[:, 2], atol=0.01)

@@ -95,3 +95,26 @@ def test_boxes_overlap_is_the_separating_axis_depth():
     above = Box3D.stack([box(0.0), Box3D.from_yaw(torch.tensor([0.0, 0, 1.6]),
                          torch.ones(3), torch.tensor(0.0))])  # fmt: skip
     assert float(boxes_overlap(above)) == 0.0 and float(boxes_overlap(above, 0.2)) > 0
+
+
+def test_separating_moves_part_interpenetrating_boxes_sideways():
+    from humanscene.metrics.evaluator import overlapping_pairs
+    from humanscene.physics.terms import separating_moves
+
+    # a bed, a nightstand half in it (turned), a chair apart
+    boxes = Box3D.stack([
+        Box3D.from_yaw(torch.tensor([0.0, 0, 0.3]), torch.tensor([2.0, 1.6, 0.6]),
+                       torch.tensor(0.0)),
+        Box3D.from_yaw(torch.tensor([1.1, 0.5, 0.3]), torch.tensor([0.5, 0.4, 0.6]),
+                       torch.tensor(0.2)),
+        Box3D.from_yaw(torch.tensor([4.0, 0, 0.45]), torch.tensor([0.5, 0.5, 0.9]),
+                       torch.tensor(0.0)),
+    ])  # fmt: skip
+    assert overlapping_pairs(boxes)[0] == 1
+    moves = separating_moves(boxes, 0.005)
+    assert moves[:, 2].abs().max() == 0 and moves[2].abs().max() == 0
+    assert moves[1].norm() > 10 * moves[0].norm() > 0  # the small one moves
+    assert moves[1, 0] > 0 and moves[0, 0] < 0  # apart along the bed's length
+    parted = Box3D(boxes.center + moves, boxes.size, boxes.rotation)
+    assert overlapping_pairs(parted)[0] == 0
+    assert separating_moves(parted).abs().max() == 0

@@ -17,11 +17,12 @@ root position and each object's centre, yaw and size (log scale), minimising
 
 Before the steps, each person rises to the height of least cost among a few
 candidates (the lift: a body sunk deep into a bed comes out of it); after
-them, each person moves straight down or up until the nearest of its
-supporting segments predicted touching (soles, seat, back) is just inside
-its surface (the snap: strict contact with few vertices in). The bodies
-move rigidly (their pose and shape are kept), so no body-model call is
-needed per step.
+them, the boxes still interpenetrating are pushed apart sideways (the
+separation: the steps move a box a few centimetres), and each person
+moves straight down or up until the nearest of its supporting segments
+predicted touching (soles, seat, back) is just inside its surface (the
+snap: strict contact with few vertices in). The bodies move rigidly (their
+pose and shape are kept), so no body-model call is needed per step.
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ from humanscene.physics.terms import (
     sample_vertices,
     scene_distance,
     segment_rows,
+    separating_moves,
 )
 
 
@@ -97,6 +99,11 @@ class RefineConfig:
     depth plus ``box_margin``, squared): what the overlapping-pairs metric
     counts, where the part term allows a chair under a table's top."""
     box_margin: float = 0.005
+    separate: int = 3
+    """After the steps, at most this many passes that push apart the boxes
+    still interpenetrating, horizontally, ``box_margin`` beyond touching
+    (:func:`~humanscene.physics.terms.separating_moves`): the steps' small
+    moves leave deep overlaps; 0 for none."""
     floor: float = 1000.0
     person_image: float = 10000.0
     object_image: float = 10.0
@@ -351,6 +358,13 @@ def refine_scene(
     if before is None:  # no steps
         with torch.no_grad():
             before = {k: float(v) for k, v in terms().items()}
+    for _ in range(config.separate if objects_count > 1 else 0):
+        with torch.no_grad():
+            boxes = Box3D(center0 + shift, size0 * grow.exp(), rotation_z(yaw0 + turn))
+            moves = separating_moves(boxes, config.box_margin)
+            if not moves.any():
+                break
+            shift += moves
     refined = Box3D(
         center0 + shift.detach(), size0 * grow.detach().exp(),
         rotation_z(yaw0 + turn.detach()),

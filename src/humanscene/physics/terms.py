@@ -169,6 +169,27 @@ def objects_overlap(parts: Box3D, other: Tensor) -> Tensor:
     return depth.amax(dim=-1).sum()
 
 
+def _pair_overlaps(boxes: Box3D, a: Tensor, b: Tensor) -> tuple[Tensor, Tensor]:
+    """For pairs (a, b) of gravity-aligned boxes: the overlaps (P, 5) of their
+    extents along the four edge normals of the two footprints and the
+    vertical (all positive for boxes that interpenetrate), and those normals
+    (P, 4, 2), signed to point from a to b."""
+    axes_xy = boxes.rotation[..., :2, :2]  # (M, 2, 2): columns, the footprint's edges
+    half = boxes.size[:, :2] / 2
+    normals = torch.cat([axes_xy[a], axes_xy[b]], dim=-1).transpose(-1, -2)  # (P, 4, 2)
+
+    def extent(index: Tensor) -> Tensor:  # (P, 4): half width along each normal
+        return ((normals @ axes_xy[index]).abs() * half[index][:, None, :]).sum(-1)
+
+    gap = (normals @ (boxes.center[b, :2] - boxes.center[a, :2])[..., None])[..., 0]
+    overlap_xy = extent(a) + extent(b) - gap.abs()  # (P, 4)
+    overlap_z = (boxes.size[a, 2] + boxes.size[b, 2]) / 2 - (
+        boxes.center[b, 2] - boxes.center[a, 2]
+    ).abs()
+    sign = torch.where(gap < 0, -1.0, 1.0).to(normals)
+    return torch.cat([overlap_xy, overlap_z[:, None]], dim=1), normals * sign[..., None]
+
+
 def boxes_overlap(
     boxes: Box3D, margin: float = 0.0, frames: Tensor | None = None
 ) -> Tensor:
@@ -185,20 +206,30 @@ def boxes_overlap(
     if frames is not None:
         same = frames[a] == frames[b]
         a, b = a[same], b[same]
-    axes_xy = boxes.rotation[..., :2, :2]  # (M, 2, 2): columns, the footprint's edges
-    half = boxes.size[:, :2] / 2
-    normals = torch.cat([axes_xy[a], axes_xy[b]], dim=-1).transpose(-1, -2)  # (P, 4, 2)
-
-    def extent(index: Tensor) -> Tensor:  # (P, 4): half width along each normal
-        return ((normals @ axes_xy[index]).abs() * half[index][:, None, :]).sum(-1)
-
-    gap = (normals @ (boxes.center[b, :2] - boxes.center[a, :2])[..., None])[..., 0]
-    overlap_xy = extent(a) + extent(b) - gap.abs()  # (P, 4)
-    overlap_z = (boxes.size[a, 2] + boxes.size[b, 2]) / 2 - (
-        boxes.center[b, 2] - boxes.center[a, 2]
-    ).abs()
-    depth = torch.cat([overlap_xy, overlap_z[:, None]], dim=1).amin(dim=1)
+    depth = _pair_overlaps(boxes, a, b)[0].amin(dim=1)
     return (depth + margin).clamp_min(0).square().sum()
+
+
+def separating_moves(boxes: Box3D, margin: float = 0.0) -> Tensor:
+    """(M, 3) horizontal moves that part every two gravity-aligned boxes that
+    interpenetrate: along the footprint normal of their least overlap, by
+    that overlap plus ``margin``, the smaller box (by volume) taking the
+    larger share (furniture stands on the floor: none moves up or down)."""
+    count = len(boxes)
+    moves = boxes.size.new_zeros(count, 3)
+    if count < 2:
+        return moves
+    a, b = torch.triu_indices(count, count, offset=1, device=boxes.size.device)
+    overlaps, normals = _pair_overlaps(boxes, a, b)
+    inside = (overlaps > 0).all(dim=1)
+    least = overlaps[:, :4].argmin(dim=1)
+    depth = overlaps[:, :4].gather(1, least[:, None])[:, 0] + margin
+    push = normals[torch.arange(len(a)), least] * (depth * inside)[:, None]
+    volume = boxes.size.prod(-1)
+    share = volume[b] / (volume[a] + volume[b]).clamp_min(1e-12)  # a's share
+    moves[:, :2].index_add_(0, a, -push * share[:, None])
+    moves[:, :2].index_add_(0, b, push * (1 - share)[:, None])
+    return moves
 
 
 def off_floor(objects: Box3D, floor_z: float = 0.0) -> Tensor:
