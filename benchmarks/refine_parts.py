@@ -10,8 +10,9 @@ on the same frames in one process.
          nosteps=steps:0 nofit_nosteps=keypoint_fit:False,steps:0
 
 Prints per variant IoU3D, MPJPE (and per interaction kind), PA-MPJPE,
-non-collision, contact, the overlapping object pairs and the seconds per
-frame (true 2D boxes, masks and camera, as ``humanscene eval``).
+non-collision, contact (and per interaction kind), the overlapping object
+pairs and the seconds per frame (true 2D boxes, masks and camera, as
+``humanscene eval``).
 """
 
 from __future__ import annotations
@@ -46,12 +47,18 @@ def row(name: str, metrics: dict) -> str:
         f"{kind} {values['mpjpe']:.0f}"
         for kind, values in metrics["per_interaction"].items()
     )
+    physical = " ".join(
+        f"{kind} {values['non_collision']:.4f}/{values['contact']:.3f}"
+        for kind, values in metrics["per_interaction"].items()
+        if values.get("non_collision") is not None
+    )
     return (
         f"{name:16s} IoU3D {metrics['iou3d']:.4f}  MPJPE {metrics['mpjpe']:.1f} "
         f"({kinds})  PA {metrics['pa_mpjpe']:.1f}  non-collision "
         f"{metrics['non_collision']:.4f}  contact {metrics['contact']:.3f}  "
         f"overlapping {metrics['object_penetration_rate']:.2%}  "
-        f"{metrics['seconds_per_frame']:.3f} s/frame"
+        f"{metrics['seconds_per_frame']:.3f} s/frame\n"
+        f"{'':16s} non-collision/contact by kind: {physical}"
     )
 
 

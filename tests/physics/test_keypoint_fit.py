@@ -3,11 +3,12 @@ import torch
 from humanscene.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from humanscene.geometry.transforms import project
 from humanscene.physics.keypoint_fit import (
-    HEAD_JOINT,
-    TORSO,
+    LANDMARK_OFFSETS,
     KeypointFitConfig,
     _residuals,
     fit_to_keypoints,
+    landmark_points,
+    torso_frame,
     torso_targets,
 )
 
@@ -24,18 +25,20 @@ def standing_joints(depth: float = 3.0) -> torch.Tensor:
     joints[0, 16] = torch.tensor([0.2, -0.45, depth])  # left shoulder
     joints[0, 17] = torch.tensor([-0.2, -0.45, depth])
     joints[0, 15] = torch.tensor([0.0, -0.7, depth])  # head
+    joints[0, 9] = torch.tensor([0.0, -0.3, depth])  # spine
     return joints
 
 
 def keypoints_of(joints: torch.Tensor, seen=(7, 8, 11, 12, 23, 24)) -> torch.Tensor:
-    """BlazePose keypoints (1, 33, 3) where these joints project: ears either
-    side of the head, shoulders, hips; ``seen`` ones visible."""
-    uv = project(joints[0], K)
+    """BlazePose keypoints (1, 33, 3) where it puts them on a body of these
+    joints: ears either side of the head, shoulders, hips; ``seen`` ones
+    visible."""
+    uv = project(landmark_points(joints)[0], K)
     keypoints = torch.zeros(1, 33, 3)
-    for landmark, joint in {11: 16, 12: 17, 23: 1, 24: 2}.items():
-        keypoints[0, landmark, :2] = uv[joint]
-    keypoints[0, 7, :2] = uv[15] + torch.tensor([12.0, 0])
-    keypoints[0, 8, :2] = uv[15] - torch.tensor([12.0, 0])
+    for t, landmark in enumerate((11, 12, 23, 24)):
+        keypoints[0, landmark, :2] = uv[t]
+    keypoints[0, 7, :2] = uv[4] + torch.tensor([12.0, 0])
+    keypoints[0, 8, :2] = uv[4] - torch.tensor([12.0, 0])
     keypoints[0, list(seen), 2] = 1.0
     return keypoints
 
@@ -99,7 +102,7 @@ def test_the_fit_reaches_the_least_energy_l_bfgs_finds():
     _, targets, seen = torso_targets(keypoints)
     weight = seen.double()
     data = (
-        joints[:, [*TORSO.values(), HEAD_JOINT]].double(), pelvis.double(),
+        landmark_points(joints.double()), pelvis.double(),
         targets.double(), (weight / weight.sum(1, keepdim=True)).sqrt(),
         torch.full((count,), 480.0, dtype=torch.float64), K.double(),
         KeypointFitConfig(),
@@ -124,3 +127,21 @@ def test_the_fit_reaches_the_least_energy_l_bfgs_finds():
     theirs = _residuals(x.detach(), *data).square().sum(-1)
     assert (ours <= theirs * (1 + 1e-6) + 1e-12).all(), (ours, theirs)
     assert (found[:, 3:] - x.detach()[:, 3:]).abs().max() < 1e-3
+
+
+def test_the_landmarks_sit_in_the_torsos_frame():
+    """A body facing the camera (camera frame: x right, y down): its torso's
+    axes are its left (+x), up (-y) and towards the camera (-z); its
+    landmarks move by the offsets in them, and turn with the body."""
+    joints = standing_joints()
+    frame = torso_frame(joints)[0]
+    expected = torch.tensor([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]]).T
+    torch.testing.assert_close(frame, expected)
+    points = landmark_points(joints)[0]
+    hip = points[2] - joints[0, 1]  # the left hip's landmark, from its joint
+    left, up, forward = LANDMARK_OFFSETS[2]
+    torch.testing.assert_close(hip, torch.stack([left, -up, -forward]))
+    turn = axis_angle_to_matrix(torch.tensor([0.0, 0.7, 0.0]))
+    turned = (joints - joints[:, :1]) @ turn.T + joints[:, :1]
+    moved = (points - joints[0, :1]) @ turn.T + joints[0, :1]
+    torch.testing.assert_close(landmark_points(turned)[0], moved)

@@ -26,6 +26,19 @@ TORSO = {11: 16, 12: 17, 23: 1, 24: 2}
 EARS = (7, 8)
 HEAD_JOINT = 15  # the head joint, between the ears
 PELVIS = 0
+LEFT_HIP, RIGHT_HIP, SPINE = 1, 2, 9
+LANDMARK_OFFSETS = torch.tensor([
+    [-0.019, 0.026, 0.006], [0.019, 0.026, 0.006],  # shoulders 11, 12
+    [-0.025, 0.027, 0.025], [0.025, 0.027, 0.025],  # hips 23, 24
+    [0.0, 0.017, 0.033],  # the ears' midpoint
+])  # fmt: skip
+"""Where BlazePose puts each landmark of the fit relative to its joint, in
+the torso's frame (:func:`torso_frame`: metres towards the left hip, up the
+spine, forward), fitted to BlazePose on the training rooms' true bodies
+(``benchmarks/landmark_offsets.py``, 173 people of 30 rooms): its
+shoulders and hips lie 2.5 cm above the skeleton's joints and 2 cm nearer
+the midline, its hips 2.5 cm in front of them, the ears' midpoint 3 cm in
+front of the head joint."""
 MIN_VISIBILITY = 0.5
 MIN_DEPTH = 0.05  # metres
 DIFFERENCE = 1e-5  # the central differences' step, radians and metres
@@ -76,6 +89,25 @@ def turned_and_moved(
     centred = points - pelvis[:, None]
     moved = centred @ rotation.transpose(-1, -2)
     return moved + (pelvis + translation)[..., None, :]
+
+
+def torso_frame(joints: Tensor) -> Tensor:
+    """(P, 3, 3) each body's torso axes, as columns, from its joints (P, J,
+    3): towards the left hip from the right, up from the pelvis to the spine
+    (made orthogonal to the first), and forward (their cross product)."""
+    unit = torch.nn.functional.normalize
+    left = unit(joints[:, LEFT_HIP] - joints[:, RIGHT_HIP], dim=-1)
+    up = joints[:, SPINE] - joints[:, PELVIS]
+    up = unit(up - (up * left).sum(-1, keepdim=True) * left, dim=-1)
+    return torch.stack([left, up, torch.linalg.cross(left, up)], -1)
+
+
+def landmark_points(joints: Tensor, offsets: Tensor = LANDMARK_OFFSETS) -> Tensor:
+    """(P, T, 3) the body points that BlazePose's fit landmarks mark: the
+    fit's joints (``TORSO``, then the head) moved by ``offsets`` (T, 3) in
+    each body's torso frame."""
+    points = joints[:, [*TORSO.values(), HEAD_JOINT]]
+    return points + torch.einsum("pij,tj->pti", torso_frame(joints), offsets.to(joints))
 
 
 def torso_targets(keypoints: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -147,7 +179,7 @@ def fit_to_keypoints(
     weight = seen[chosen].to(f64)
     side = (boxes[chosen, 2:] - boxes[chosen, :2]).amax(-1).to(f64).clamp_min(1.0)
     data = (
-        joints_cam[chosen][:, joints].detach().to(f64),
+        landmark_points(joints_cam[chosen].detach().to(f64)),
         joints_cam[chosen, PELVIS].detach().to(f64),
         targets[chosen].to(f64),
         (weight / weight.sum(1, keepdim=True)).sqrt(),
