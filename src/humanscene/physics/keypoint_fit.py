@@ -42,7 +42,7 @@ front of the head joint."""
 MIN_VISIBILITY = 0.5
 MIN_DEPTH = 0.05  # metres
 DIFFERENCE = 1e-5  # the central differences' step, radians and metres
-CONVERGED = 1e-5  # the largest step (radians, metres) that ends the fit: 0.01 mm
+CONVERGED = 1e-4  # the largest step (radians, metres) that ends the fit: 0.1 mm
 DAMPING = 1.0  # the first damping (of the normal matrix's diagonal): cautious steps
 
 
@@ -157,7 +157,8 @@ def fit_to_keypoints(
 
     Levenberg-Marquardt over the six parameters of each person, all people at
     once (damping per person; Jacobians by central differences, every
-    person's 13 evaluations in one batched call; float64).
+    person's 13 evaluations in one batched call with the trial point's,
+    which are the next Jacobian's once the step is taken; float64).
 
     Args:
         joints_cam: (P, J, 3) the bodies' joints, camera frame.
@@ -191,17 +192,21 @@ def fit_to_keypoints(
     step = DIFFERENCE * torch.eye(6, dtype=f64)
     probes = torch.cat([torch.zeros(1, 6, dtype=f64), step, -step])[:, None]
     damping = torch.full((len(chosen), 1, 1), DAMPING, dtype=f64)
+    residuals = _residuals(x + probes, *data)  # (13, P, R): at x, then probes
     for _ in range(config.iterations):
-        residuals = _residuals(x + probes, *data)  # (13, P, R)
         jacobian = (residuals[1:7] - residuals[7:]) / (2 * DIFFERENCE)
         jacobian = jacobian.permute(1, 2, 0)  # (P, R, 6)
         normal = jacobian.transpose(1, 2) @ jacobian  # (P, 6, 6)
         gradient = jacobian.transpose(1, 2) @ residuals[0, ..., None]
         damped = normal + damping * torch.diag_embed(normal.diagonal(0, 1, 2) + 1e-12)
         delta = -torch.linalg.solve(damped, gradient)[..., 0]
-        energy = residuals[0].square().sum(-1)
-        better = _residuals(x + delta, *data).square().sum(-1) < energy
-        x = torch.where(better[:, None], x + delta, x)
+        trial = x + delta
+        # the trial point's residuals and its probes' in one call: they are
+        # the next Jacobian's wherever the step is taken (nearly always)
+        at_trial = _residuals(trial + probes, *data)
+        better = at_trial[0].square().sum(-1) < residuals[0].square().sum(-1)
+        x = torch.where(better[:, None], trial, x)
+        residuals = torch.where(better[None, :, None], at_trial, residuals)
         damping = torch.where(better[:, None, None], damping / 10, damping * 10)
         damping = damping.clamp(1e-9, 1e9)
         if float(delta.abs().amax()) < CONVERGED:

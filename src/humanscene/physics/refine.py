@@ -271,10 +271,11 @@ def refine_scene(
     ).float()
 
     layout = PartLayout(layout.owner, layout.center.float(), layout.size.float())
-    other = other_objects(layout.owner).float()
+    other = other_objects(layout.owner).float() if config.overlap else None
     initial_parts = layout.boxes(objects.to(torch.float32))
     near = _parts_near(initial_parts, body)
     near_count = int(near.sum())
+    near_layout = PartLayout(layout.owner[near], layout.center[near], layout.size[near])
     move = torch.zeros(count, 3)
     if config.lift and count:
         move = _lifted(
@@ -288,7 +289,6 @@ def refine_scene(
 
     def terms() -> dict[str, Tensor]:
         boxes = Box3D(center0 + shift, size0 * grow.exp(), rotation_z(yaw0 + turn))
-        parts = layout.boxes(boxes) if objects_count else None
         out = {}
         if count:
             points = body + move[:, None, :]  # (P, N, 3)
@@ -296,7 +296,8 @@ def refine_scene(
             depth = penetration(floor, config.contact_depth).sum()
             nearest = floor[:, rows] if rows is not None else None  # (P, 7, S)
             if near_count:
-                to_parts = box_signed_distance(points.reshape(-1, 3), parts[near])
+                near_parts = near_layout.boxes(boxes)
+                to_parts = box_signed_distance(points.reshape(-1, 3), near_parts)
                 depth = depth + penetration(to_parts, config.contact_depth).sum()
                 if rows is not None:
                     by_point = to_parts.view(count, -1, near_count)[:, rows].amin(-1)
@@ -323,6 +324,7 @@ def refine_scene(
                 reduction="none", beta=0.01,
             ).sum(-1)  # fmt: skip
             if config.overlap:
+                parts = layout.boxes(boxes)
                 out["overlap"] = config.overlap * objects_overlap(parts, other)
             if config.box_overlap:
                 out["box_overlap"] = config.box_overlap * boxes_overlap(
