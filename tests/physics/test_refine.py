@@ -182,3 +182,36 @@ def test_chairs_deep_in_one_another_end_apart(chair):
     assert overlapping_pairs(apart)[0] == 0
     assert float(apart.center[1, 0] - apart.center[0, 0]) > 0.4  # parted along x
     assert torch.allclose(apart.center[:, 2], boxes.center[:, 2], atol=0.01)
+
+
+def test_the_snap_chooses_the_support_whose_contact_sinks_the_least():
+    """Gluteus 1 cm over a seat, the soles 3 cm into the floor, both predicted
+    touching: resting the gluteus on the seat would sink the feet deeper;
+    resting the soles on the floor lifts the gluteus off, with the fewest
+    vertices inside. Without ``snap_least_inside``, the nearest one wins."""
+    from humanscene.physics.refine import RefineConfig, _snapped
+    from humanscene.physics.terms import segment_rows
+
+    seat = Box3D.from_yaw(torch.tensor([0.0, 0, 0.225]), torch.tensor([0.5, 0.5, 0.45]),
+                          torch.tensor(0.0))  # fmt: skip
+    side = torch.linspace(-0.1, 0.1, 4)
+    square = torch.stack(torch.meshgrid(side, side, indexing="xy"), -1).reshape(-1, 2)
+    gluteus = torch.cat([square, torch.full((16, 1), 0.46)], -1)
+    soles = torch.cat(
+        [square + torch.tensor([0.0, -0.5]), torch.full((16, 1), -0.03)], -1
+    )
+    torso = gluteus + torch.tensor([0.0, 0, 0.3])
+    body = torch.cat([gluteus, soles, torso])[None]
+    index = torch.arange(48)
+    segments = {name: index[16:32] if "Leg" in name else index[:16] if name == "gluteus"
+                else index[32:] for name in CONTACT_SEGMENTS}  # fmt: skip
+    rows = segment_rows(index, segments)
+    touch = torch.tensor(
+        [["Leg" in name or name == "gluteus" for name in CONTACT_SEGMENTS]]
+    )
+    least = _snapped(body, rows, touch, seat[None], RefineConfig())
+    nearest = _snapped(
+        body, rows, touch, seat[None], RefineConfig(snap_least_inside=False)
+    )
+    torch.testing.assert_close(least, torch.tensor([[0.0, 0, 0.028]]))
+    torch.testing.assert_close(nearest, torch.tensor([[0.0, 0, -0.012]]))

@@ -78,6 +78,10 @@ class RefineConfig:
     snap_depth: float = 0.002
     snap_reach: float = 0.1
     """... where that is at most this far, metres."""
+    snap_least_inside: bool = True
+    """Snap onto the supporting segment whose contact leaves the fewest of
+    the body's vertices inside the furniture or the floor (else the one
+    nearest its surface)."""
     body_vertices: int = 250
     """Spread body vertices in the penetration term (plus contact vertices)."""
     contact_sigma: float = 0.05
@@ -199,16 +203,39 @@ def _snapped(
 ) -> Tensor:
     """(P, 3) vertical moves that put, of each person's supporting segments
     (soles, gluteus, back, thighs: not the hands) that the contact head
-    predicts touching, the nearest to its surface ``snap_depth`` into it,
-    where that is within ``snap_reach``; 0 for the others."""
+    predicts touching, one ``snap_depth`` into its surface: among those
+    within ``snap_reach``, the one whose contact leaves the fewest of the
+    body's vertices inside anything (``snap_least_inside``; else the
+    nearest); 0 for a person with none."""
     rows = rows[SUPPORTS]  # (G, S)
     distance = scene_distance(body[:, rows.reshape(-1)], parts)  # (P, G * S)
     gap = distance.view(len(body), *rows.shape).amin(-1) + config.snap_depth
-    gap = torch.where(touch[:, SUPPORTS], gap, torch.full_like(gap, float("inf")))
-    gap = gap.gather(1, gap.abs().argmin(1, keepdim=True))[:, 0]  # (P,)
-    keep = gap.abs() <= config.snap_reach
-    down = torch.where(keep, -gap, torch.zeros_like(gap))
+    usable = touch[:, SUPPORTS] & (gap.abs() <= config.snap_reach)  # (P, G)
+    if config.snap_least_inside:
+        inside = _inside_counts(body, -gap, parts)  # (P, G)
+        cost = inside + gap.abs() / (2 * config.snap_reach)  # ties: the nearest
+    else:
+        cost = gap.abs()
+    cost = torch.where(usable, cost, torch.full_like(cost, float("inf")))
+    chosen = cost.argmin(1, keepdim=True)
+    down = torch.where(
+        usable.gather(1, chosen)[:, 0], -gap.gather(1, chosen)[:, 0], 0.0
+    )
     return torch.stack([torch.zeros_like(down), torch.zeros_like(down), down], -1)
+
+
+def _inside_counts(body: Tensor, rises: Tensor, parts: Box3D | None) -> Tensor:
+    """(P, G): how many of each person's points (P, N, 3) are inside the
+    parts or below the floor once raised by each of its ``rises`` (P, G)."""
+    count, candidates = rises.shape
+    flat = rises.reshape(-1)  # every person's points at every rise
+    height = body[None, ..., 2] + flat[:, None, None]  # (P * G, P, N)
+    if parts is not None and len(parts):
+        to_parts = raised_box_signed_distance(body.reshape(-1, 3), parts, flat)
+        height = torch.minimum(height, to_parts.amin(-1).view(height.shape))
+    own = torch.arange(count).repeat_interleave(candidates)
+    inside = (height[torch.arange(len(flat)), own] < 0).sum(-1)  # (P * G,)
+    return inside.view(count, candidates).to(rises)
 
 
 def _image_box(corners_cam: Tensor, K: Tensor, width: int, height: int) -> Tensor:
