@@ -96,7 +96,7 @@ def test_the_last_snap_rests_predicted_soles_just_inside_the_surface():
         result = refine_scene(*args, config=config, touching=touching)
         lowest[name] = float((body + result.translation[:, None])[..., 2].min())
         assert result.translation[0, :2].abs().max() < 0.03  # barely sideways
-    assert abs(lowest["snapped"] + 0.002) < 1e-5
+    assert abs(lowest["snapped"] + RefineConfig().snap_depth) < 1e-5
     for name in ("plain", "far", "untouched"):
         assert lowest[name] > 0.005, name
 
@@ -158,7 +158,7 @@ def test_the_snap_rests_a_seated_body_on_its_seat(chair):
     moved = body + result.translation[:, None]
     parts = PartLayout.from_objects(objects).boxes(result.objects)
     nearest = float(scene_distance(moved[0, segments["gluteus"]], parts).min())
-    assert abs(nearest + 0.002) < 1e-4
+    assert abs(nearest + RefineConfig().snap_depth) < 1e-4
 
 
 def test_chairs_deep_in_one_another_end_apart(chair):
@@ -209,9 +209,13 @@ def test_the_snap_chooses_the_support_whose_contact_sinks_the_least():
     touch = torch.tensor(
         [["Leg" in name or name == "gluteus" for name in CONTACT_SEGMENTS]]
     )
-    least = _snapped(body, rows, touch, seat[None], RefineConfig())
+    least = _snapped(body, rows, touch, seat[None], RefineConfig(snap_depth=0.002))
     nearest = _snapped(
-        body, rows, touch, seat[None], RefineConfig(snap_least_inside=False)
+        body,
+        rows,
+        touch,
+        seat[None],
+        RefineConfig(snap_depth=0.002, snap_least_inside=False),
     )
     torch.testing.assert_close(least, torch.tensor([[0.0, 0, 0.028]]))
     torch.testing.assert_close(nearest, torch.tensor([[0.0, 0, -0.012]]))

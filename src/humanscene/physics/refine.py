@@ -19,9 +19,10 @@ Before the steps, each person rises to the height of least cost among a few
 candidates (the lift: a body sunk deep into a bed comes out of it); after
 them, the boxes still interpenetrating are pushed apart sideways (the
 separation: the steps move a box a few centimetres), and each person
-moves straight down or up until the nearest of its supporting segments
-predicted touching (soles, seat, back) is just inside its surface (the
-snap: strict contact with few vertices in). The bodies move rigidly (their
+moves straight down or up until one of its supporting segments predicted
+touching (soles, seat, back) is just inside its surface, the one that
+leaves the fewest vertices inside anything (the snap: strict contact with
+few vertices in). The bodies move rigidly (their
 pose and shape are kept), so no body-model call is needed per step.
 """
 
@@ -72,10 +73,10 @@ class RefineConfig:
     furniture's alone: a body whose feet sink into a floor the camera's
     estimate put too high stays where the image has it)."""
     snap: bool = True
-    """Last move each person straight up or down until the nearest of its
+    """Last move each person straight up or down until one of its
     supporting segments (soles, gluteus, back, thighs) that the contact head
     predicts touching is ``snap_depth`` into its surface."""
-    snap_depth: float = 0.002
+    snap_depth: float = 0.001
     snap_reach: float = 0.1
     """... where that is at most this far, metres."""
     snap_least_inside: bool = True
@@ -86,7 +87,7 @@ class RefineConfig:
     """Spread body vertices in the penetration term (plus contact vertices)."""
     contact_sigma: float = 0.05
     """Reach of the robust contact term, metres."""
-    contact_depth: float = 0.003
+    contact_depth: float = 0.001
     """How far into a surface contact goes, free of the penetration term."""
     penetration: float = 3000.0
     contact: float = 3.0
