@@ -52,7 +52,7 @@ def observations(data: str, split: str):
         for p, person in enumerate(people):
             if found[p] is None:
                 continue
-            _, target, visible = torso_targets(found[p].keypoints[None].float())
+            target, visible = torso_targets(found[p].keypoints[None].float())
             joints.append(true[p].float())
             targets.append(target[0])
             seen.append(visible[0])

@@ -99,7 +99,7 @@ def test_the_fit_reaches_the_least_energy_l_bfgs_finds():
     fit = fit_to_keypoints(joints, keypoints, boxes, K)
     assert fit.fitted.all()
 
-    _, targets, seen = torso_targets(keypoints)
+    targets, seen = torso_targets(keypoints)
     weight = seen.double()
     data = (
         landmark_points(joints.double()), pelvis.double(),

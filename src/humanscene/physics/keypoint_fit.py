@@ -4,11 +4,12 @@ HumanNet's root rotation and position are what it gets most wrong on real
 photos (a close portrait comes out small, far and turned). Before anything
 reads them, each person BlazePose sees with at least ``min_points`` torso
 keypoints (shoulders, hips, and the head as the midpoint of the ears) is
-turned about its pelvis and moved so that its projected torso joints land on
-them: SMPLify's first stage (global orientation and translation fitted to the
-torso joints), on the rigid body, by Levenberg-Marquardt, with priors on the
-turn and the move. The limbs stay out: their pose is the network's, and a
-wrong arm would turn the whole body.
+turned about its pelvis and moved so that the points BlazePose marks on it
+(its torso joints moved by fixed offsets, ``LANDMARK_OFFSETS``) land on
+them when projected: SMPLify's first stage (global orientation and
+translation fitted to the torso joints), on the rigid body, by
+Levenberg-Marquardt, with priors on the turn and the move. The limbs stay
+out: their pose is the network's, and a wrong arm would turn the whole body.
 """
 
 from __future__ import annotations
@@ -110,17 +111,17 @@ def landmark_points(joints: Tensor, offsets: Tensor = LANDMARK_OFFSETS) -> Tenso
     return points + torch.einsum("pij,tj->pti", torso_frame(joints), offsets.to(joints))
 
 
-def torso_targets(keypoints: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-    """The fit's joints (T,), and per person (P, 33, 3 keypoints) their image
-    targets (P, T, 2) and whether each is seen (P, T)."""
+def torso_targets(keypoints: Tensor) -> tuple[Tensor, Tensor]:
+    """Per person (P, 33, 3 keypoints) the image targets (P, T, 2) of the
+    fit's landmarks (``TORSO``'s, then the ears' midpoint) and whether each
+    is seen (P, T)."""
     landmarks = torch.tensor(list(TORSO))
-    joints = torch.tensor([*TORSO.values(), HEAD_JOINT])
     ears = keypoints[:, list(EARS)]
     targets = torch.cat([keypoints[:, landmarks, :2], ears[..., :2].mean(1, True)], 1)
     visibility = torch.cat(
         [keypoints[:, landmarks, 2], ears[..., 2].amin(1, keepdim=True)], 1
     )
-    return joints, targets, visibility >= MIN_VISIBILITY
+    return targets, visibility >= MIN_VISIBILITY
 
 
 def _residuals(
@@ -169,7 +170,7 @@ def fit_to_keypoints(
     """
     config = config or KeypointFitConfig()
     count = len(joints_cam)
-    joints, targets, seen = torso_targets(keypoints.float())
+    targets, seen = torso_targets(keypoints.float())
     fitted = seen.sum(1) >= config.min_points
     rotation = torch.eye(3).expand(count, 3, 3).clone()
     translation = torch.zeros(count, 3)
