@@ -5,12 +5,13 @@ torso's frame (``humanscene.physics.keypoint_fit.torso_frame``) that best
 carries the joint onto it in the image (smooth L1 over the box's longer
 side, L-BFGS), left and right made mirror images.
 
-    python benchmarks/landmark_offsets.py --data DATA [--split train]
+    python benchmarks/landmark_offsets.py --data DATA [--split train] [--seated]
 
 Prints each landmark's offset (cm: towards the left hip, up, forward) and
 its mean image error (over the box's side) at the joint and at the offset
 point; the last line is ``LANDMARK_OFFSETS`` (metres) for
-``humanscene.physics.keypoint_fit``.
+``humanscene.physics.keypoint_fit``; with ``--seated``, over the people
+whose gluteus touches something alone: ``SEATED_OFFSETS``.
 """
 
 from __future__ import annotations
@@ -36,10 +37,10 @@ NAMES = ["left shoulder", "right shoulder", "left hip", "right hip", "ears"]
 MIRROR = torch.tensor([-1.0, 1.0, 1.0])  # left <-> right in the torso's frame
 
 
-def observations(data: str, split: str):
+def observations(data: str, split: str, seated: bool = False):
     """True joints (N, J, 3) in the camera frame, BlazePose's targets (N, T,
     2) and whether seen (N, T), box sides (N,) and intrinsics (N, 3, 3) of
-    every person BlazePose finds."""
+    every person BlazePose finds (with ``seated``, whose gluteus touches)."""
     reconstructor = Reconstructor.from_checkpoint(refine=False)
     frames = dataset_frames(data, split, reconstructor.body)
     joints, targets, seen, sides, intrinsics = [], [], [], [], []
@@ -50,7 +51,8 @@ def observations(data: str, split: str):
         found = reconstructor.see_people(sample.image.numpy(), people)
         _, true = camera_bodies(sample.scene, reconstructor.body)
         for p, person in enumerate(people):
-            if found[p] is None:
+            touching = sample.scene.humans[p].contact or {}
+            if found[p] is None or (seated and not touching.get("gluteus")):
                 continue
             target, visible = torso_targets(found[p].keypoints[None].float())
             joints.append(true[p].float())
@@ -66,8 +68,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", required=True)
     parser.add_argument("--split", default="train")
+    parser.add_argument("--seated", action="store_true")
     args = parser.parse_args()
-    joints, targets, seen, sides, intrinsics = observations(args.data, args.split)
+    joints, targets, seen, sides, intrinsics = observations(
+        args.data, args.split, args.seated
+    )
 
     def errors(offsets: torch.Tensor) -> torch.Tensor:  # (N, T)
         points = landmark_points(joints, offsets)
@@ -94,7 +99,8 @@ def main() -> None:
     optimiser.step(closure)
     offsets = mirrored(free.detach())
     before, after = errors(torch.zeros(5, 3)), errors(offsets)
-    print(f"{len(joints)} people of {args.data} ({args.split}); landmarks "
+    kind = "seated people" if args.seated else "people"
+    print(f"{len(joints)} {kind} of {args.data} ({args.split}); landmarks "
           f"{[*TORSO, EARS]}, visibility >= {MIN_VISIBILITY}")  # fmt: skip
     for t, name in enumerate(NAMES):
         kept = seen[:, t]

@@ -488,7 +488,10 @@ class Reconstructor:
             if given is not None:
                 keypoints[p] = given
         boxes = torch.stack([p.box2d for p in people])
-        fit = fit_to_keypoints(joints, keypoints, boxes, K)
+        seated = None
+        if pred.contact_logits is not None:  # the contact head's seated people
+            seated = pred.contact_logits[:, CONTACT_SEGMENTS.index("gluteus")] > 0
+        fit = fit_to_keypoints(joints, keypoints, boxes, K, seated=seated)
         pelvis = joints[:, 0].float()
         moved = (fit.apply(vertices.float(), pelvis), fit.apply(joints.float(), pelvis))
         turn = CAMERA_FROM_BODY

@@ -4,6 +4,7 @@ from humanscene.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_a
 from humanscene.geometry.transforms import project
 from humanscene.physics.keypoint_fit import (
     LANDMARK_OFFSETS,
+    SEATED_OFFSETS,
     KeypointFitConfig,
     _residuals,
     fit_to_keypoints,
@@ -145,3 +146,24 @@ def test_the_landmarks_sit_in_the_torsos_frame():
     turned = (joints - joints[:, :1]) @ turn.T + joints[:, :1]
     moved = (points - joints[0, :1]) @ turn.T + joints[0, :1]
     torch.testing.assert_close(landmark_points(turned)[0], moved)
+
+
+def test_a_seated_person_is_fitted_to_the_seated_landmarks():
+    """Keypoints where BlazePose puts a seated body's (its hips' landmarks
+    higher and further forward): fitted as seated, the body ends where it
+    is, within the priors' pull; fitted with the shared offsets, 3 cm off."""
+    true = standing_joints(depth=2.0)
+    uv = project(landmark_points(true, SEATED_OFFSETS)[0], K)
+    keypoints = torch.zeros(1, 33, 3)
+    for t, landmark in enumerate((11, 12, 23, 24)):
+        keypoints[0, landmark] = torch.cat([uv[t], torch.ones(1)])
+    for landmark, side in ((7, 12.0), (8, -12.0)):
+        keypoints[0, landmark] = torch.tensor([uv[4, 0] + side, uv[4, 1], 1.0])
+    wrong = true + torch.tensor([0.05, 0.1, 0.0])
+    box = torch.tensor([[200.0, 0, 440, 480]])
+    error = {}
+    for seated in (True, False):
+        fit = fit_to_keypoints(wrong, keypoints, box, K, seated=torch.tensor([seated]))
+        moved = fit.apply(wrong, wrong[:, 0])
+        error[seated] = float((moved - true)[0, [0, 1, 2, 16, 17]].norm(dim=-1).mean())
+    assert error[True] < 0.015 < 0.025 < error[False], error

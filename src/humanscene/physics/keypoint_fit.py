@@ -40,6 +40,14 @@ spine, forward), fitted to BlazePose on the training rooms' true bodies
 shoulders and hips lie 2.5 cm above the skeleton's joints and 2 cm nearer
 the midline, its hips 2.5 cm in front of them, the ears' midpoint 3 cm in
 front of the head joint."""
+SEATED_OFFSETS = torch.tensor([
+    [-0.024, 0.028, 0.007], [0.024, 0.028, 0.007],
+    [-0.026, 0.054, 0.044], [0.026, 0.054, 0.044],
+    [0.0, 0.017, 0.032],
+])  # fmt: skip
+"""The same for seated people (the 58 of the 173 whose gluteus touches):
+their hips' landmarks lie twice as high over the joints (5.4 cm) and 4.4 cm
+in front (``benchmarks/landmark_offsets.py --seated``)."""
 MIN_VISIBILITY = 0.5
 MIN_DEPTH = 0.05  # metres
 DIFFERENCE = 1e-5  # the central differences' step, radians and metres
@@ -105,10 +113,11 @@ def torso_frame(joints: Tensor) -> Tensor:
 
 def landmark_points(joints: Tensor, offsets: Tensor = LANDMARK_OFFSETS) -> Tensor:
     """(P, T, 3) the body points that BlazePose's fit landmarks mark: the
-    fit's joints (``TORSO``, then the head) moved by ``offsets`` (T, 3) in
-    each body's torso frame."""
+    fit's joints (``TORSO``, then the head) moved by ``offsets`` ((T, 3), or
+    (P, T, 3) one set per person) in each body's torso frame."""
     points = joints[:, [*TORSO.values(), HEAD_JOINT]]
-    return points + torch.einsum("pij,tj->pti", torso_frame(joints), offsets.to(joints))
+    offsets = offsets.to(joints).expand(len(joints), *offsets.shape[-2:])
+    return points + torch.einsum("pij,ptj->pti", torso_frame(joints), offsets)
 
 
 def torso_targets(keypoints: Tensor) -> tuple[Tensor, Tensor]:
@@ -153,6 +162,7 @@ def fit_to_keypoints(
     boxes: Tensor,
     K: Tensor,
     config: KeypointFitConfig | None = None,
+    seated: Tensor | None = None,
 ) -> KeypointFit:
     """Fit each person's rigid turn and move (see the module docstring).
 
@@ -167,6 +177,8 @@ def fit_to_keypoints(
             a person it did not see).
         boxes: (P, 4) the people's 2D boxes (the image error's scale).
         K: (3, 3) intrinsics.
+        seated: (P,) bool, the people taken as seated (``SEATED_OFFSETS``
+            for their landmarks), or None for none.
     """
     config = config or KeypointFitConfig()
     count = len(joints_cam)
@@ -178,10 +190,14 @@ def fit_to_keypoints(
         return KeypointFit(rotation, translation, fitted)
     chosen = fitted.nonzero()[:, 0]
     f64 = torch.float64
+    offsets = LANDMARK_OFFSETS.expand(count, *LANDMARK_OFFSETS.shape)
+    if seated is not None:
+        offsets = torch.where(seated[:, None, None], SEATED_OFFSETS, offsets)
+    offsets = offsets[chosen]
     weight = seen[chosen].to(f64)
     side = (boxes[chosen, 2:] - boxes[chosen, :2]).amax(-1).to(f64).clamp_min(1.0)
     data = (
-        landmark_points(joints_cam[chosen].detach().to(f64)),
+        landmark_points(joints_cam[chosen].detach().to(f64), offsets),
         joints_cam[chosen, PELVIS].detach().to(f64),
         targets[chosen].to(f64),
         (weight / weight.sum(1, keepdim=True)).sqrt(),
