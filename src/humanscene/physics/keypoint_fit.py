@@ -190,10 +190,9 @@ def fit_to_keypoints(
         return KeypointFit(rotation, translation, fitted)
     chosen = fitted.nonzero()[:, 0]
     f64 = torch.float64
-    offsets = LANDMARK_OFFSETS.expand(count, *LANDMARK_OFFSETS.shape)
+    offsets = LANDMARK_OFFSETS
     if seated is not None:
-        offsets = torch.where(seated[:, None, None], SEATED_OFFSETS, offsets)
-    offsets = offsets[chosen]
+        offsets = torch.where(seated[chosen, None, None], SEATED_OFFSETS, offsets)
     weight = seen[chosen].to(f64)
     side = (boxes[chosen, 2:] - boxes[chosen, :2]).amax(-1).to(f64).clamp_min(1.0)
     data = (

@@ -36,7 +36,7 @@ from torch import Tensor
 from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.rotations import rotation_z
-from humanscene.geometry.sdf import box_signed_distance, raised_box_signed_distance
+from humanscene.geometry.sdf import box_signed_distance
 from humanscene.geometry.transforms import invert_rigid, project, transform_points
 from humanscene.physics.terms import (
     PartLayout,
@@ -45,6 +45,7 @@ from humanscene.physics.terms import (
     off_floor,
     other_objects,
     penetration,
+    raised_distances,
     robust_gap,
     sample_vertices,
     scene_distance,
@@ -165,11 +166,9 @@ def _lifted(
     where they are): a body sunk deep into a bed rises out of it before the
     steps, which move a few centimetres each."""
     lifts = LIFTS.to(body)
-    distance = body[None, ..., 2] + lifts[:, None, None]  # (G, P, N)
+    distance, to_parts = raised_distances(body, lifts, parts)  # (G, P, N)
     cost = torch.zeros(distance.shape[:2])  # (G, P)
-    if parts is not None and len(parts):
-        to_parts = raised_box_signed_distance(body.reshape(-1, 3), parts, lifts)
-        to_parts = to_parts.amin(-1).view(distance.shape)
+    if to_parts is not None:
         if config.lift_floor:
             to_parts = torch.minimum(distance, to_parts)
         cost = config.penetration * penetration(to_parts, config.contact_depth)
@@ -230,10 +229,9 @@ def _inside_counts(body: Tensor, rises: Tensor, parts: Box3D | None) -> Tensor:
     parts or below the floor once raised by each of its ``rises`` (P, G)."""
     count, candidates = rises.shape
     flat = rises.reshape(-1)  # every person's points at every rise
-    height = body[None, ..., 2] + flat[:, None, None]  # (P * G, P, N)
-    if parts is not None and len(parts):
-        to_parts = raised_box_signed_distance(body.reshape(-1, 3), parts, flat)
-        height = torch.minimum(height, to_parts.amin(-1).view(height.shape))
+    height, to_parts = raised_distances(body, flat, parts)  # (P * G, P, N)
+    if to_parts is not None:
+        height = torch.minimum(height, to_parts)
     own = torch.arange(count).repeat_interleave(candidates)
     inside = (height[torch.arange(len(flat)), own] < 0).sum(-1)  # (P * G,)
     return inside.view(count, candidates).to(rises)
@@ -315,8 +313,11 @@ def refine_scene(
     turn = torch.zeros(objects_count, requires_grad=True)
     grow = torch.zeros(objects_count, 3, requires_grad=True)
 
+    def current() -> Box3D:  # the objects where the variables put them
+        return Box3D(center0 + shift, size0 * grow.exp(), rotation_z(yaw0 + turn))
+
     def terms() -> dict[str, Tensor]:
-        boxes = Box3D(center0 + shift, size0 * grow.exp(), rotation_z(yaw0 + turn))
+        boxes = current()
         out = {}
         if count:
             points = body + move[:, None, :]  # (P, N, 3)
@@ -388,17 +389,14 @@ def refine_scene(
     if before is None:  # no steps
         with torch.no_grad():
             before = {k: float(v) for k, v in terms().items()}
-    for _ in range(config.separate if objects_count > 1 else 0):
-        with torch.no_grad():
-            boxes = Box3D(center0 + shift, size0 * grow.exp(), rotation_z(yaw0 + turn))
-            moves = separating_moves(boxes, config.box_margin)
+    with torch.no_grad():
+        refined = current()
+        for _ in range(config.separate if objects_count > 1 else 0):
+            moves = separating_moves(refined, config.box_margin)
             if not moves.any():
                 break
             shift += moves
-    refined = Box3D(
-        center0 + shift.detach(), size0 * grow.detach().exp(),
-        rotation_z(yaw0 + turn.detach()),
-    )  # fmt: skip
+            refined = current()
     if config.snap and touch is not None and count:
         parts = layout.boxes(refined) if objects_count else None
         with torch.no_grad():

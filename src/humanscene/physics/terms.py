@@ -18,7 +18,7 @@ from torch import Tensor
 from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.furniture import template_furniture
 from humanscene.geometry.boxes import CORNER_SIGNS, Box3D
-from humanscene.geometry.sdf import box_signed_distance
+from humanscene.geometry.sdf import box_signed_distance, raised_box_signed_distance
 
 
 @dataclass
@@ -90,6 +90,19 @@ def _template_layout(category: str) -> tuple[Tensor, Tensor]:
     center = torch.tensor(np.stack([p.center for p in piece.parts]))
     size = torch.tensor(np.stack([p.size for p in piece.parts]))
     return center, size
+
+
+def raised_distances(
+    points: Tensor, rises: Tensor, parts: Box3D | None
+) -> tuple[Tensor, Tensor | None]:
+    """Points (P, N, 3) raised by each of ``rises`` (G,) metres: their
+    heights over the floor (G, P, N) and their signed distances to the
+    nearest of the upright parts (G, P, N; None without parts)."""
+    heights = points[None, ..., 2] + rises[:, None, None]
+    if parts is None or not len(parts):
+        return heights, None
+    to_parts = raised_box_signed_distance(points.reshape(-1, 3), parts, rises)
+    return heights, to_parts.amin(-1).view(heights.shape)
 
 
 def scene_distance(points: Tensor, parts: Box3D | None, floor_z: float = 0.0) -> Tensor:
@@ -169,11 +182,11 @@ def objects_overlap(parts: Box3D, other: Tensor) -> Tensor:
     return depth.amax(dim=-1).sum()
 
 
-def _pair_overlaps(boxes: Box3D, a: Tensor, b: Tensor) -> tuple[Tensor, Tensor]:
+def _pair_overlaps(boxes: Box3D, a: Tensor, b: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     """For pairs (a, b) of gravity-aligned boxes: the overlaps (P, 5) of their
     extents along the four edge normals of the two footprints and the
-    vertical (all positive for boxes that interpenetrate), and those normals
-    (P, 4, 2), signed to point from a to b."""
+    vertical (all positive for boxes that interpenetrate), those normals
+    (P, 4, 2), and b's centre from a's along them (P, 4)."""
     axes_xy = boxes.rotation[..., :2, :2]  # (M, 2, 2): columns, the footprint's edges
     half = boxes.size[:, :2] / 2
     normals = torch.cat([axes_xy[a], axes_xy[b]], dim=-1).transpose(-1, -2)  # (P, 4, 2)
@@ -186,8 +199,7 @@ def _pair_overlaps(boxes: Box3D, a: Tensor, b: Tensor) -> tuple[Tensor, Tensor]:
     overlap_z = (boxes.size[a, 2] + boxes.size[b, 2]) / 2 - (
         boxes.center[b, 2] - boxes.center[a, 2]
     ).abs()
-    sign = torch.where(gap < 0, -1.0, 1.0).to(normals)
-    return torch.cat([overlap_xy, overlap_z[:, None]], dim=1), normals * sign[..., None]
+    return torch.cat([overlap_xy, overlap_z[:, None]], dim=1), normals, gap
 
 
 def boxes_overlap(
@@ -220,11 +232,13 @@ def separating_moves(boxes: Box3D, margin: float = 0.0) -> Tensor:
     if count < 2:
         return moves
     a, b = torch.triu_indices(count, count, offset=1, device=boxes.size.device)
-    overlaps, normals = _pair_overlaps(boxes, a, b)
+    overlaps, normals, gap = _pair_overlaps(boxes, a, b)
     inside = (overlaps > 0).all(dim=1)
-    least = overlaps[:, :4].argmin(dim=1)
-    depth = overlaps[:, :4].gather(1, least[:, None])[:, 0] + margin
-    push = normals[torch.arange(len(a)), least] * (depth * inside)[:, None]
+    least = overlaps[:, :4].argmin(dim=1)[:, None]
+    depth = overlaps[:, :4].gather(1, least)[:, 0] + margin
+    away = torch.where(gap.gather(1, least) < 0, -1.0, 1.0)  # from a to b
+    pairs = torch.arange(len(a))
+    push = normals[pairs, least[:, 0]] * (away * (depth * inside)[:, None])
     volume = boxes.size.prod(-1)
     share = volume[b] / (volume[a] + volume[b]).clamp_min(1e-12)  # a's share
     moves[:, :2].index_add_(0, a, -push * share[:, None])
