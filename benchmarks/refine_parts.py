@@ -7,7 +7,8 @@ on the same frames in one process.
         [NAME=FIELD:VALUE[,FIELD:VALUE...] ...]
 
     e.g. nofit=keypoint_fit:False nolift=lift:False nosnap=snap:False \
-         nosteps=steps:0 nofit_nosteps=keypoint_fit:False,steps:0
+         nosteps=steps:0 nofit_nosteps=keypoint_fit:False,steps:0 \
+         "knees=articulated:('left_knee','right_knee'),bend_lr:0.03"
 
 Prints per variant IoU3D, MPJPE (and per interaction kind), PA-MPJPE,
 non-collision, contact (and per interaction kind), the overlapping object
@@ -20,6 +21,7 @@ from __future__ import annotations
 import argparse
 import ast
 import dataclasses
+import re
 
 from humanscene.data.detections import Detections
 from humanscene.evaluate import dataset_frames
@@ -34,7 +36,7 @@ def variant(text: str) -> tuple[str, RefineConfig]:
     name, _, changes = text.partition("=")
     fields = {f.name for f in dataclasses.fields(RefineConfig)}
     settings = {}
-    for change in filter(None, changes.split(",")):
+    for change in filter(None, re.split(r",(?=\w+:)", changes)):
         field, _, value = change.partition(":")
         if field not in fields:
             raise SystemExit(f"{text}: RefineConfig has no field {field!r}")

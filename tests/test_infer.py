@@ -394,6 +394,36 @@ def test_the_joint_refinement_moves_people_and_furniture_toward_plausible(
     assert float(moved.norm()) < 0.5
 
 
+def test_the_refinement_turns_only_the_articulated_joints(reconstructor, frame):
+    """With ``articulated`` joints, the people's local rotations change at
+    those joints alone, a little, and the consistency scores the turned body."""
+    from humanscene.constants import SMPL_JOINT_NAMES
+    from humanscene.infer import Reconstructor
+    from humanscene.physics.articulation import ARTICULATED
+    from humanscene.physics.refine import RefineConfig
+
+    image, truth = frame
+    detections = Detections.from_scene(truth)
+    scenes = {}
+    for name, joints in (("rigid", ()), ("turned", ARTICULATED)):
+        refining = Reconstructor(
+            reconstructor.object_net, reconstructor.human_net, reconstructor.body,
+            "32", refine=RefineConfig(keypoint_fit=False, articulated=joints),
+        )  # fmt: skip
+        scenes[name] = refining(image, detections, truth.camera)
+    rigid, turned = (scenes[n].humans[0].pose for n in ("rigid", "turned"))
+    chosen = torch.tensor([n in ARTICULATED for n in SMPL_JOINT_NAMES])
+    assert torch.allclose(rigid[~chosen], turned[~chosen], atol=1e-5)
+    change = (rigid[chosen] - turned[chosen]).abs().amax()
+    assert 1e-4 < float(change) < 0.3
+    assert "person_bend" in scenes["turned"].meta["refine"]
+    assert "person_bend" not in scenes["rigid"].meta["refine"]
+    assert scenes["turned"].meta["consistency"][0].keys() == {
+        "keypoint_error",
+        "mask_iou",
+    }
+
+
 def test_the_contact_heads_verdicts_go_to_the_people_and_the_refinement():
     from humanscene.scene import Human
 

@@ -71,6 +71,7 @@ from humanscene.models.runtime import (
     use_bf16_linears,
     use_runtime,
 )
+from humanscene.physics.articulation import Articulation, turned_pose
 from humanscene.physics.keypoint_fit import fit_to_keypoints
 from humanscene.physics.refine import RefineConfig, refine_scene
 from humanscene.physics.terms import PartLayout
@@ -222,6 +223,7 @@ class Reconstructor:
             trunks += self.layout_net.trunk_inputs()
         self._pose_finder = None
         self._renderer = None
+        self._articulations: dict[tuple[str, ...], Articulation] = {}
         samples = None
         modules = [m for m, _ in trunks]
         if precision == "int8":
@@ -582,6 +584,7 @@ class Reconstructor:
             segments = self.body.segments
         except InputError:  # SMPL-X without PROX's segment files: no contact term
             segments = None
+        articulation = self._articulation()
         result = refine_scene(
             camera.to_world(vertices.reshape(-1, 3)).view(vertices.shape),
             camera.to_world(joints.reshape(-1, 3)).view(joints.shape),
@@ -591,7 +594,7 @@ class Reconstructor:
             torch.stack([o.box2d for o in objects]) if objects
             else torch.zeros(0, 4),
             camera.K, camera.world_from_camera, (camera.width, camera.height),
-            self.refine, touching(humans),
+            self.refine, touching(humans), articulation,
         )  # fmt: skip
         meta["refine"] = {
             k: {"before": a, "after": b} for k, (a, b) in result.energy.items()
@@ -600,7 +603,31 @@ class Reconstructor:
             dataclasses.replace(h, transl=h.transl + result.translation[p].to(h.transl))
             for p, h in enumerate(humans)
         ]
-        if people_cam is not None:
+        if result.turns is not None:  # the turned bodies, once through the model
+            pose = turned_pose(
+                torch.stack([h.pose for h in humans]).float(), articulation.joints,
+                result.turns,
+            )  # fmt: skip
+            humans = [
+                dataclasses.replace(h, pose=pose[p].to(h.pose))
+                for p, h in enumerate(humans)
+            ]
+            with torch.autocast("cpu", enabled=False):
+                out = self.body(
+                    pose, torch.stack([h.shape for h in humans]).float(),
+                    torch.stack([h.transl for h in humans]).float(),
+                )  # fmt: skip
+            people_cam = (camera.to_camera(out.vertices), camera.to_camera(out.joints))
+        elif people_cam is not None:
             offset = result.translation @ camera.world_from_camera[:3, :3].float()
             people_cam = (vertices + offset[:, None], joints + offset[:, None])
         return humans, result.objects, people_cam
+
+    def _articulation(self) -> Articulation | None:
+        """The refinement's joints to turn for this body model, built once."""
+        names = self.refine.articulated
+        if not names:
+            return None
+        if names not in self._articulations:
+            self._articulations[names] = Articulation.of(self.body, names)
+        return self._articulations[names]

@@ -219,3 +219,39 @@ def test_the_snap_chooses_the_support_whose_contact_sinks_the_least():
     )
     torch.testing.assert_close(least, torch.tensor([[0.0, 0, 0.028]]))
     torch.testing.assert_close(nearest, torch.tensor([[0.0, 0, -0.012]]))
+
+
+def test_turning_the_joints_takes_an_arm_out_of_a_box(anny_body):
+    """anny at rest, its left hand in a fixed box: moving rigidly the body
+    stays in (the image holds it), turning at the shoulder and elbow it gets
+    out, and the joints it turns most are those of that arm."""
+    from humanscene.constants import SMPL_JOINT_NAMES
+    from humanscene.physics.articulation import ARTICULATED, Articulation
+    from humanscene.physics.refine import RefineConfig
+
+    with torch.no_grad():
+        body = anny_body(torch.eye(3).repeat(1, 24, 1, 1), torch.full((1, 6), 0.5),
+                         torch.tensor([[0.0, 3.0, 0.95]]))  # fmt: skip
+    wrist = body.joints[0, SMPL_JOINT_NAMES.index("left_wrist")]
+    box = Box3D.stack([Box3D.from_yaw(
+        wrist + torch.tensor([0.12, 0, -0.1]), torch.tensor([0.3, 0.6, 0.3]),
+        torch.tensor(0.0))])  # fmt: skip
+    layout = PartLayout(torch.tensor([0]), torch.zeros(1, 3), torch.ones(1, 3))
+    config = RefineConfig(lift=False, snap=False, object_move=1e-3,
+                          object_turn=1e-3, object_grow=1e-3)  # fmt: skip
+    penetration = {}
+    for name, articulation in (("rigid", None), ("turned", Articulation.of(anny_body))):
+        result = refine_scene(
+            body.vertices, body.joints, torch.tensor([[250.0, 60, 390, 470]]),
+            anny_body.segments, box, layout, torch.tensor([[0.0, 0, 1, 1]]),
+            K, POSE, (640, 480), config, articulation=articulation,
+        )  # fmt: skip
+        penetration[name] = result.energy["penetration"][1]
+    assert (
+        penetration["rigid"] > 10 and penetration["turned"] < 0.1 * penetration["rigid"]
+    )
+    assert result.turns.shape == (1, len(ARTICULATED), 3)
+    turned = result.turns[0].norm(dim=-1)
+    arm = [ARTICULATED.index(n) for n in ("left_shoulder", "left_elbow")]
+    other = [ARTICULATED.index(n) for n in ("right_shoulder", "right_elbow")]
+    assert float(turned[arm].min()) > float(turned[other].max())

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Sequence
 
 import torch
 from torch import Tensor, nn
@@ -123,6 +124,19 @@ class AnnyBody(nn.Module):
 
     def mean_shape(self) -> Tensor:
         return torch.full((self.shape_dim,), 0.5, device=self.faces.device)
+
+    def subtree_weights(self, joints: Sequence[str]) -> Tensor:
+        labels, parents = list(self.model.bone_labels), self.model.bone_parents
+        below = torch.zeros(len(joints), len(labels), dtype=torch.bool)
+        for j, joint in enumerate(joints):
+            for bone in ANNY_JOINT_BONES[joint]:
+                below[j, labels.index(bone)] = True
+        for bone, parent in enumerate(parents):  # parents precede their children
+            if parent >= 0:
+                below[:, bone] |= below[:, parent]
+        indices = self.model.vertex_bone_indices.long()
+        weights = self.model.vertex_bone_weights.float()
+        return (weights[:, None] * below[:, indices].permute(1, 0, 2)).sum(-1)
 
     def forward(self, pose: Tensor, shape: Tensor, transl: Tensor) -> BodyOutput:
         """Pose the body.

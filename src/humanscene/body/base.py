@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -58,4 +59,10 @@ class BodyModel(Protocol):
 
     def mean_shape(self) -> Tensor:
         """(S,) the average body's shape parameters."""
+        ...
+
+    def subtree_weights(self, joints: Sequence[str]) -> Tensor:
+        """(V, len(joints)): each vertex's skinning weight summed over the
+        bones a joint's rotation moves (the joint's and all below it): how
+        much of a small turn at that joint a vertex follows."""
         ...

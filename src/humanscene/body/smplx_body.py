@@ -13,6 +13,7 @@ import json
 import math
 import pickle
 import zipfile
+from collections.abc import Sequence
 from pathlib import Path
 
 import smplx
@@ -178,6 +179,16 @@ class SmplxBody(nn.Module):
 
     def mean_shape(self) -> Tensor:
         return torch.zeros(self.shape_dim, device=self.faces.device)
+
+    def subtree_weights(self, joints: Sequence[str]) -> Tensor:
+        parents = self.layer.parents.tolist()
+        below = torch.zeros(len(joints), len(parents), dtype=torch.bool)
+        for j, joint in enumerate(joints):
+            below[j, SMPL_JOINT_NAMES.index(joint)] = True
+        for bone, parent in enumerate(parents):  # parents precede their children
+            if parent >= 0:
+                below[:, bone] |= below[:, parent]
+        return self.layer.lbs_weights.float() @ below.T.float()
 
     def forward(self, pose: Tensor, shape: Tensor, transl: Tensor) -> BodyOutput:
         """Pose the body.

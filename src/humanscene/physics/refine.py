@@ -22,8 +22,12 @@ separation: the steps move a box a few centimetres), and each person
 moves straight down or up until one of its supporting segments predicted
 touching (soles, seat, back) is just inside its surface, the one that
 leaves the fewest vertices inside anything (the snap: strict contact with
-few vertices in). The bodies move rigidly (their
-pose and shape are kept), so no body-model call is needed per step.
+few vertices in). The bodies move rigidly by default (their pose and shape
+are kept), so no body-model call is needed per step; with
+``RefineConfig.articulated`` joints they also turn at those joints, the
+sampled vertices following by the body's skinning weights
+(:mod:`humanscene.physics.articulation`), and the caller poses the body model
+once with the result (off by default: docs/results.md).
 """
 
 from __future__ import annotations
@@ -38,6 +42,11 @@ from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.rotations import rotation_z
 from humanscene.geometry.sdf import box_signed_distance
 from humanscene.geometry.transforms import invert_rigid, project, transform_points
+from humanscene.physics.articulation import (
+    Articulation,
+    articulate,
+    small_turns,
+)
 from humanscene.physics.terms import (
     PartLayout,
     boxes_overlap,
@@ -119,6 +128,17 @@ class RefineConfig:
     object_move: float = 0.15
     object_turn: float = 0.2
     object_grow: float = 0.1
+    articulated: tuple[str, ...] = ()
+    """The joints each person turns at (:mod:`humanscene.physics.articulation`;
+    e.g. its ``ARTICULATED``: hips, knees, shoulders, elbows); empty (the
+    default): the bodies move rigidly. Turning them cost non-collision on
+    the seated, PA-MPJPE and a sixth more time per frame on the test rooms
+    (docs/results.md)."""
+    person_bend: float = 0.2
+    """Prior scale: radians a joint turns for a unit of cost."""
+    bend_lr: float = 0.01
+    """The joints' Adam step size, radians (Adam moves every variable by
+    about its step size whatever its gradient)."""
 
 
 @dataclass
@@ -129,11 +149,15 @@ class Refined:
         translation: (P, 3) world offsets of the people.
         objects: the refined object boxes (M,).
         energy: the terms before and after, by name.
+        turns: (P, n, 3) world-frame rotation vectors of the articulation's
+            joints (:func:`~humanscene.physics.articulation.turned_pose`
+            gives the pose), or None where no joint turned.
     """
 
     translation: Tensor
     objects: Box3D
     energy: dict[str, tuple[float, float]]
+    turns: Tensor | None = None
 
 
 def _parts_near(parts: Box3D, body: Tensor, reach: float = 0.5) -> Tensor:
@@ -260,6 +284,7 @@ def refine_scene(
     size: tuple[int, int],
     config: RefineConfig | None = None,
     touching: Tensor | None = None,
+    articulation: Articulation | None = None,
 ) -> Refined:
     """Refine people (P) and objects (M) of one frame together.
 
@@ -274,6 +299,8 @@ def refine_scene(
         touching: (P, 7) bool, the segments (``CONTACT_SEGMENTS``) predicted
             to touch something (the contact head), or None: the robust term
             for every segment.
+        articulation: the body model's joints to turn (``config.articulated``
+            of it), or None: the bodies move rigidly.
     """
     config = config or RefineConfig()
     width, height = size
@@ -312,15 +339,28 @@ def refine_scene(
     shift = torch.zeros(objects_count, 3, requires_grad=True)
     turn = torch.zeros(objects_count, requires_grad=True)
     grow = torch.zeros(objects_count, 3, requires_grad=True)
+    bend = None
+    if articulation is not None and count and len(articulation.joints):
+        weights, levels = articulation.weights[sampled].float(), articulation.levels
+        centres = joints[:, articulation.joints]
+        bend = torch.zeros(count, len(articulation.joints), 3, requires_grad=True)
 
     def current() -> Box3D:  # the objects where the variables put them
         return Box3D(center0 + shift, size0 * grow.exp(), rotation_z(yaw0 + turn))
+
+    def posed() -> tuple[Tensor, Tensor]:  # the people's points and joints
+        points, skeleton = body, joints
+        if bend is not None:
+            turns = small_turns(bend)
+            points = articulate(body, weights, centres, turns, levels)
+            skeleton = articulate(joints, articulation.follows, centres, turns, levels)
+        return points + move[:, None], skeleton + move[:, None]
 
     def terms() -> dict[str, Tensor]:
         boxes = current()
         out = {}
         if count:
-            points = body + move[:, None, :]  # (P, N, 3)
+            points, skeleton = posed()  # (P, N, 3), (P, J, 3)
             floor = points[..., 2]  # height over the floor, (P, N)
             depth = penetration(floor, config.contact_depth).sum()
             nearest = floor[:, rows] if rows is not None else None  # (P, 7, S)
@@ -331,7 +371,7 @@ def refine_scene(
                 if rows is not None:
                     by_point = to_parts.view(count, -1, near_count)[:, rows].amin(-1)
                     nearest = torch.minimum(nearest, by_point)
-            uv = project(transform_points(view, joints + move[:, None, :]), K)
+            uv = project(transform_points(view, skeleton), K)
             drift = (uv - uv0) / person_scale[:, None, None]
             out["penetration"] = config.penetration * depth
             if nearest is not None:  # each segment's nearest point, (P, 7)
@@ -345,6 +385,8 @@ def refine_scene(
                 config.person_image * drift.square().mean((1, 2)).sum()
             )
             out["person_move"] = (move / config.person_move).square().sum()
+            if bend is not None:
+                out["person_bend"] = (bend / config.person_bend).square().sum()
         if objects_count:
             corners = transform_points(view, boxes.corners())
             box2d = _image_box(corners, K, width, height)
@@ -368,7 +410,9 @@ def refine_scene(
             )
         return out
 
-    variables = [move, shift, turn, grow]
+    variables = [{"params": [move, shift, turn, grow]}]
+    if bend is not None:
+        variables.append({"params": [bend], "lr": config.bend_lr})
     if not count and not objects_count:
         return Refined(move.detach(), objects, {})
     optimiser = torch.optim.Adam(variables, lr=config.lr, fused=True)
@@ -400,8 +444,9 @@ def refine_scene(
     if config.snap and touch is not None and count:
         parts = layout.boxes(refined) if objects_count else None
         with torch.no_grad():
-            move += _snapped(body + move[:, None, :], rows, touch, parts, config)
+            move += _snapped(posed()[0], rows, touch, parts, config)
     with torch.no_grad():
         after = {k: float(v) for k, v in terms().items()}
     energy = {k: (round(before[k], 5), round(after[k], 5)) for k in before}
-    return Refined(move.detach(), refined, energy)
+    turns = None if bend is None else bend.detach()
+    return Refined(move.detach(), refined, energy, turns)
