@@ -396,7 +396,7 @@ def test_the_joint_refinement_moves_people_and_furniture_toward_plausible(
 
 def test_the_refinement_turns_only_the_articulated_joints(reconstructor, frame):
     """With ``articulated`` joints, the people's local rotations change at
-    those joints alone, a little, and the consistency scores the turned body."""
+    those joints alone, a little; with ``reshape``, their shape alone."""
     from humanscene.constants import SMPL_JOINT_NAMES
     from humanscene.infer import Reconstructor
     from humanscene.physics.articulation import ARTICULATED
@@ -405,10 +405,13 @@ def test_the_refinement_turns_only_the_articulated_joints(reconstructor, frame):
     image, truth = frame
     detections = Detections.from_scene(truth)
     scenes = {}
-    for name, joints in (("rigid", ()), ("turned", ARTICULATED)):
+    for name, joints, reshape in (
+        ("rigid", (), False), ("turned", ARTICULATED, False), ("reshaped", (), True)
+    ):  # fmt: skip
+        config = RefineConfig(keypoint_fit=False, articulated=joints, reshape=reshape)
         refining = Reconstructor(
             reconstructor.object_net, reconstructor.human_net, reconstructor.body,
-            "32", refine=RefineConfig(keypoint_fit=False, articulated=joints),
+            "32", refine=config,
         )  # fmt: skip
         scenes[name] = refining(image, detections, truth.camera)
     rigid, turned = (scenes[n].humans[0].pose for n in ("rigid", "turned"))
@@ -418,6 +421,10 @@ def test_the_refinement_turns_only_the_articulated_joints(reconstructor, frame):
     assert 1e-4 < float(change) < 0.3
     assert "person_bend" in scenes["turned"].meta["refine"]
     assert "person_bend" not in scenes["rigid"].meta["refine"]
+    rigid, reshaped = scenes["rigid"].humans[0], scenes["reshaped"].humans[0]
+    assert torch.allclose(rigid.pose, reshaped.pose)
+    assert 1e-4 < float((rigid.shape - reshaped.shape).abs().max()) < 0.1
+    assert "person_reshape" in scenes["reshaped"].meta["refine"]
     assert scenes["turned"].meta["consistency"][0].keys() == {
         "keypoint_error",
         "mask_iou",

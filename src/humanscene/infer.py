@@ -34,6 +34,7 @@ import torch
 from torch import Tensor
 
 from humanscene.body import BodyModel
+from humanscene.body.derivatives import shape_derivatives
 from humanscene.constants import BLAZEPOSE_LANDMARKS as LANDMARKS
 from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.data.crops import box_masks, image_tensor, occlusion_masks
@@ -585,6 +586,27 @@ class Reconstructor:
         except InputError:  # SMPL-X without PROX's segment files: no contact term
             segments = None
         articulation = self._articulation()
+        shape_change = None
+        if self.refine.reshape and count:
+            shape_change = shape_derivatives(
+                self.body, *(torch.stack([getattr(h, k) for h in humans])
+                             for k in ("pose", "shape", "transl")),
+            )  # fmt: skip
+        posed = {}  # the turned or reshaped bodies, once through the body model
+
+        def posed_body(turns: Tensor | None, reshape: Tensor | None) -> Tensor:
+            pose = torch.stack([h.pose for h in humans]).float()
+            shape = torch.stack([h.shape for h in humans]).float()
+            if turns is not None:
+                pose = turned_pose(pose, articulation.joints, turns)
+            if reshape is not None:
+                shape = shape + reshape
+            with torch.autocast("cpu", enabled=False):
+                transl = torch.stack([h.transl for h in humans]).float()
+                posed["body"] = self.body(pose, shape, transl)
+            posed["pose"], posed["shape"] = pose, shape
+            return posed["body"].vertices
+
         result = refine_scene(
             camera.to_world(vertices.reshape(-1, 3)).view(vertices.shape),
             camera.to_world(joints.reshape(-1, 3)).view(joints.shape),
@@ -594,32 +616,30 @@ class Reconstructor:
             torch.stack([o.box2d for o in objects]) if objects
             else torch.zeros(0, 4),
             camera.K, camera.world_from_camera, (camera.width, camera.height),
-            self.refine, touching(humans), articulation,
+            self.refine, touching(humans), articulation, shape_change, posed_body,
         )  # fmt: skip
         meta["refine"] = {
             k: {"before": a, "after": b} for k, (a, b) in result.energy.items()
         }
+        if (result.turns is not None or result.reshape is not None) and not posed:
+            posed_body(result.turns, result.reshape)  # no snap read them
+        move = result.translation
         humans = [
-            dataclasses.replace(h, transl=h.transl + result.translation[p].to(h.transl))
+            dataclasses.replace(
+                h, transl=h.transl + move[p].to(h.transl),
+                **({} if not posed else {"pose": posed["pose"][p].to(h.pose),
+                                         "shape": posed["shape"][p].to(h.shape)}),
+            )
             for p, h in enumerate(humans)
-        ]
-        if result.turns is not None:  # the turned bodies, once through the model
-            pose = turned_pose(
-                torch.stack([h.pose for h in humans]).float(), articulation.joints,
-                result.turns,
-            )  # fmt: skip
-            humans = [
-                dataclasses.replace(h, pose=pose[p].to(h.pose))
-                for p, h in enumerate(humans)
-            ]
-            with torch.autocast("cpu", enabled=False):
-                out = self.body(
-                    pose, torch.stack([h.shape for h in humans]).float(),
-                    torch.stack([h.transl for h in humans]).float(),
-                )  # fmt: skip
-            people_cam = (camera.to_camera(out.vertices), camera.to_camera(out.joints))
+        ]  # fmt: skip
+        if posed:
+            out = posed["body"]
+            people_cam = (
+                camera.to_camera(out.vertices + move[:, None]),
+                camera.to_camera(out.joints + move[:, None]),
+            )
         elif people_cam is not None:
-            offset = result.translation @ camera.world_from_camera[:3, :3].float()
+            offset = move @ camera.world_from_camera[:3, :3].float()
             people_cam = (vertices + offset[:, None], joints + offset[:, None])
         return humans, result.objects, people_cam
 

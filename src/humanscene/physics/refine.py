@@ -26,12 +26,14 @@ few vertices in). The bodies move rigidly by default (their pose and shape
 are kept), so no body-model call is needed per step; with
 ``RefineConfig.articulated`` joints they also turn at those joints, the
 sampled vertices following by the body's skinning weights
-(:mod:`humanscene.physics.articulation`), and the caller poses the body model
-once with the result (off by default: docs/results.md).
+(:mod:`humanscene.physics.articulation`), and with ``RefineConfig.reshape``
+their shape changes, the vertices following its derivatives; the body model
+then poses the result once, for the snap (off by default: docs/results.md).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -139,6 +141,13 @@ class RefineConfig:
     bend_lr: float = 0.01
     """The joints' Adam step size, radians (Adam moves every variable by
     about its step size whatever its gradient)."""
+    reshape: bool = False
+    """Whether the people's shape parameters move too (the caller gives how
+    the body changes with them, :mod:`humanscene.body.derivatives`)."""
+    person_reshape: float = 0.1
+    """Prior scale: shape units a person's shape moves for a unit of cost."""
+    reshape_lr: float = 0.01
+    """The shapes' Adam step size, shape units."""
 
 
 @dataclass
@@ -152,12 +161,14 @@ class Refined:
         turns: (P, n, 3) world-frame rotation vectors of the articulation's
             joints (:func:`~humanscene.physics.articulation.turned_pose`
             gives the pose), or None where no joint turned.
+        reshape: (P, S) the change of the people's shape parameters, or None.
     """
 
     translation: Tensor
     objects: Box3D
     energy: dict[str, tuple[float, float]]
     turns: Tensor | None = None
+    reshape: Tensor | None = None
 
 
 def _parts_near(parts: Box3D, body: Tensor, reach: float = 0.5) -> Tensor:
@@ -285,6 +296,8 @@ def refine_scene(
     config: RefineConfig | None = None,
     touching: Tensor | None = None,
     articulation: Articulation | None = None,
+    shape_change: tuple[Tensor, Tensor] | None = None,
+    posed_body: Callable[[Tensor | None, Tensor | None], Tensor] | None = None,
 ) -> Refined:
     """Refine people (P) and objects (M) of one frame together.
 
@@ -301,6 +314,13 @@ def refine_scene(
             for every segment.
         articulation: the body model's joints to turn (``config.articulated``
             of it), or None: the bodies move rigidly.
+        shape_change: how the vertices (P, V, 3, S) and joints (P, J, 3, S)
+            change per unit of each shape parameter, where
+            ``config.reshape``; else None: the shapes are kept.
+        posed_body: the bodies' world vertices (P, V, 3), before the
+            people's moves, for the turns and the shape change (the body
+            model): where given, the snap reads them, not their linear
+            approximation.
     """
     config = config or RefineConfig()
     width, height = size
@@ -339,21 +359,30 @@ def refine_scene(
     shift = torch.zeros(objects_count, 3, requires_grad=True)
     turn = torch.zeros(objects_count, requires_grad=True)
     grow = torch.zeros(objects_count, 3, requires_grad=True)
-    bend = None
+    bend = reshape = None
     if articulation is not None and count and len(articulation.joints):
         weights, levels = articulation.weights[sampled].float(), articulation.levels
-        centres = joints[:, articulation.joints]
         bend = torch.zeros(count, len(articulation.joints), 3, requires_grad=True)
+    if shape_change is not None and config.reshape and count:
+        shape_points = shape_change[0][:, sampled].float()  # (P, N, 3, S)
+        shape_joints = shape_change[1].float()
+        reshape = torch.zeros(count, shape_points.shape[-1], requires_grad=True)
 
     def current() -> Box3D:  # the objects where the variables put them
         return Box3D(center0 + shift, size0 * grow.exp(), rotation_z(yaw0 + turn))
 
     def posed() -> tuple[Tensor, Tensor]:  # the people's points and joints
         points, skeleton = body, joints
+        if reshape is not None:
+            points = points + torch.einsum("pnds,ps->pnd", shape_points, reshape)
+            skeleton = skeleton + torch.einsum("pjds,ps->pjd", shape_joints, reshape)
         if bend is not None:
+            centres = skeleton[:, articulation.joints]
             turns = small_turns(bend)
-            points = articulate(body, weights, centres, turns, levels)
-            skeleton = articulate(joints, articulation.follows, centres, turns, levels)
+            points = articulate(points, weights, centres, turns, levels)
+            skeleton = articulate(
+                skeleton, articulation.follows, centres, turns, levels
+            )
         return points + move[:, None], skeleton + move[:, None]
 
     def terms() -> dict[str, Tensor]:
@@ -387,6 +416,8 @@ def refine_scene(
             out["person_move"] = (move / config.person_move).square().sum()
             if bend is not None:
                 out["person_bend"] = (bend / config.person_bend).square().sum()
+            if reshape is not None:
+                out["person_reshape"] = (reshape / config.person_reshape).square().sum()
         if objects_count:
             corners = transform_points(view, boxes.corners())
             box2d = _image_box(corners, K, width, height)
@@ -413,6 +444,8 @@ def refine_scene(
     variables = [{"params": [move, shift, turn, grow]}]
     if bend is not None:
         variables.append({"params": [bend], "lr": config.bend_lr})
+    if reshape is not None:
+        variables.append({"params": [reshape], "lr": config.reshape_lr})
     if not count and not objects_count:
         return Refined(move.detach(), objects, {})
     optimiser = torch.optim.Adam(variables, lr=config.lr, fused=True)
@@ -441,12 +474,17 @@ def refine_scene(
                 break
             shift += moves
             refined = current()
+    turns = None if bend is None else bend.detach()
+    shaped = None if reshape is None else reshape.detach()
     if config.snap and touch is not None and count:
         parts = layout.boxes(refined) if objects_count else None
         with torch.no_grad():
-            move += _snapped(posed()[0], rows, touch, parts, config)
+            points = posed()[0]
+            if posed_body is not None and (bend is not None or reshape is not None):
+                exact = posed_body(turns, shaped)[:, sampled].float()
+                points = exact + move[:, None]
+            move += _snapped(points, rows, touch, parts, config)
     with torch.no_grad():
         after = {k: float(v) for k, v in terms().items()}
     energy = {k: (round(before[k], 5), round(after[k], 5)) for k in before}
-    turns = None if bend is None else bend.detach()
-    return Refined(move.detach(), refined, energy, turns)
+    return Refined(move.detach(), refined, energy, turns, shaped)
