@@ -78,3 +78,18 @@ def test_pack_command(tmp_path, capsys):
     for args, message in cases:
         assert main(["pack", *args]) == 2
         assert message in capsys.readouterr().err
+
+
+def test_refine_shape_asks_for_the_shape_change_and_needs_the_refinement(capsys):
+    from humanscene.cli import _settle_refinement, build_parser
+    from humanscene.physics.refine import RefineConfig
+
+    command = ["reconstruct", "photo.jpg", "--out", "out"]
+    args = build_parser().parse_args([*command, "--refine-shape"])
+    _settle_refinement(args)
+    assert args.refine == RefineConfig(reshape=True)
+    args = build_parser().parse_args(command)
+    _settle_refinement(args)
+    assert args.refine is True
+    assert main([*command, "--no-refine", "--refine-shape"]) == 2
+    assert "drop --no-refine" in capsys.readouterr().err

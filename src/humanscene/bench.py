@@ -39,7 +39,7 @@ from humanscene.infer import Reconstructor, default_intrinsics
 from humanscene.models.checkpoints import load_human_net, load_object_net
 from humanscene.models.human_net import build_human_net
 from humanscene.models.object_net import build_object_net
-from humanscene.physics.refine import RefineConfig
+from humanscene.physics.refine import RefineConfig, refine_config
 from humanscene.scene import Camera
 from humanscene.synth.calibration import calibration_frames
 
@@ -93,7 +93,11 @@ def bench_frame(width: int, height: int, objects: int = 8, seed: int = 0):
 
 
 def reconstructor_for(
-    name: str, precision: str, body, refine: bool = True, runtime: str | None = None
+    name: str,
+    precision: str,
+    body,
+    refine: bool | RefineConfig = True,
+    runtime: str | None = None,
 ):
     """The Reconstructor of a configuration (see the module docstring), with
     the joint refinement unless ``refine`` is False, its trunks on ``runtime``."""
@@ -108,7 +112,7 @@ def reconstructor_for(
             human_net = build_human_net(human_config, body)
     return Reconstructor(
         object_net, human_net, body, precision,
-        refine=RefineConfig() if refine else None, runtime=runtime,
+        refine=refine_config(refine), runtime=runtime,
         calibration=calibration_frames,
     )  # fmt: skip
 
@@ -176,7 +180,7 @@ def run_bench(
     width: int = 640,
     height: int = 480,
     precision: str = "bf16",
-    refine: bool = True,
+    refine: bool | RefineConfig = True,
     runtime: str | None = None,
 ) -> dict:
     """``{"reference": {"median_s"}, "runtime", "cpu", config: {"median_s",

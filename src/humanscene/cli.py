@@ -457,6 +457,11 @@ def _inference_flags(parser: argparse.ArgumentParser) -> None:
         "--no-refine gives the paper's pure feed-forward output)",
     )  # fmt: skip
     parser.add_argument(
+        "--refine-shape", action="store_true",
+        help="the refinement also changes the people's shape (on the test "
+        "rooms 4 mm nearer the true joints, for a fifth more time per frame)",
+    )  # fmt: skip
+    parser.add_argument(
         "--runtime", choices=["torch", "openvino"], default=None,
         help="where the networks' image trunks run (default: $HUMANSCENE_RUNTIME, "
         "else openvino where it is installed, else torch)",
@@ -688,6 +693,17 @@ class _Termination:
         raise KeyboardInterrupt
 
 
+def _settle_refinement(args: argparse.Namespace) -> None:
+    """``--refine-shape`` turns ``args.refine`` into the settings it asks for."""
+    if not getattr(args, "refine_shape", False):
+        return
+    if not args.refine:
+        raise InputError("--refine-shape changes the refinement: drop --no-refine")
+    from humanscene.physics.refine import RefineConfig
+
+    args.refine = RefineConfig(reshape=True)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if not args.verbose:
@@ -697,6 +713,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     termination = _Termination()
     previous = signal.signal(signal.SIGTERM, termination)
     try:
+        _settle_refinement(args)
         return args.handler(args)
     except InputError as error:
         print(f"humanscene: error: {error}", file=sys.stderr)

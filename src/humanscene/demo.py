@@ -23,6 +23,7 @@ from humanscene.files import write_atomic
 from humanscene.infer import Reconstructor
 from humanscene.metrics.evaluator import Evaluator
 from humanscene.metrics.report import demo_markdown
+from humanscene.physics.refine import RefineConfig
 from humanscene.render import Renderer
 from humanscene.scene import Scene
 from humanscene.synth.calibration import calibration_frames
@@ -49,7 +50,7 @@ def run_demo(
     human_ckpt=None,
     precision: str = "bf16",
     seed: int = DEMO_SEED,
-    refine: bool = True,
+    refine: bool | RefineConfig = True,
     runtime: str | None = None,
 ) -> str:
     """Make the room, reconstruct and export each frame under ``out/frame_NN``;

@@ -65,6 +65,7 @@ from humanscene.models.layout_net import (
 )
 from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
+from humanscene.physics.refine import RefineConfig
 from humanscene.render.views import comparison_row
 from humanscene.scene import Camera
 from humanscene.synth.calibration import calibration_frames
@@ -285,7 +286,7 @@ def run_eval(
     limit: int | None = None,
     sheet_frames: int = SHEET_FRAMES,
     progress: bool = True,
-    refine: bool = True,
+    refine: bool | RefineConfig = True,
     masks: str = "true",
     compare: bool = False,
     runtime: str | None = None,
@@ -339,7 +340,7 @@ def run_eval(
     metrics = evaluator.summary()
     metrics["split"], metrics["precision"] = split, precision
     metrics["runtime"] = reconstructor.runtime
-    metrics["refine"], metrics["masks"] = refine, masks
+    metrics["refine"], metrics["masks"] = bool(refine), masks
     if plain is not None:
         metrics["networks_alone"] = alone.summary() | {"refine": False}
     runs = evaluated_runs(metrics)

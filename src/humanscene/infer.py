@@ -74,7 +74,7 @@ from humanscene.models.runtime import (
 )
 from humanscene.physics.articulation import Articulation, turned_pose
 from humanscene.physics.keypoint_fit import fit_to_keypoints
-from humanscene.physics.refine import RefineConfig, refine_scene
+from humanscene.physics.refine import RefineConfig, refine_config, refine_scene
 from humanscene.physics.terms import PartLayout
 from humanscene.render.renderer import Renderer, RenderMesh, View
 from humanscene.scene import Camera, Human, Scene, SceneObject, check_intrinsics
@@ -241,21 +241,21 @@ class Reconstructor:
         human_ckpt: str | Path | None = None,
         precision="bf16",
         layout_ckpt: str | Path | None = None,
-        refine: bool = True,
+        refine: bool | RefineConfig = True,
         runtime: str | None = None,
         calibration: Callable[[BodyModel], list] | None = None,
     ) -> Reconstructor:
         """A Reconstructor from ``objectnet.pt`` and ``humannet.pt`` files (or
         packed ``.safetensors``); the shipped weights where one is None. The
         LayoutNet of ``layout_ckpt``, else the shipped one where there is one;
-        the joint refinement with its default settings unless ``refine`` is
-        False; ``calibration`` as for the class."""
+        the joint refinement with its default settings, or ``refine``'s, unless
+        it is False; ``calibration`` as for the class."""
         human = load_human_net(human_ckpt)
         layout = None
         if layout_ckpt is not None or LAYOUT_WEIGHTS.is_file():
             layout = load_layout_net(layout_ckpt)
         return cls(load_object_net(object_ckpt), human, body_model_for(human.config),
-                   precision, layout, RefineConfig() if refine else None,
+                   precision, layout, refine_config(refine),
                    runtime, calibration)  # fmt: skip
 
     def pose_finder(self):

@@ -150,6 +150,14 @@ class RefineConfig:
     """The shapes' Adam step size, shape units."""
 
 
+def refine_config(refine: bool | RefineConfig) -> RefineConfig | None:
+    """The refinement's settings from ``True`` (the defaults), ``False``
+    (none) or settings."""
+    if isinstance(refine, RefineConfig):
+        return refine
+    return RefineConfig() if refine else None
+
+
 @dataclass
 class Refined:
     """What the refinement changed and what it reached.
