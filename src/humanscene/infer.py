@@ -645,7 +645,7 @@ class Reconstructor:
 
     def _articulation(self) -> Articulation | None:
         """The refinement's joints to turn for this body model, built once."""
-        names = self.refine.articulated
+        names = tuple(self.refine.articulated)
         if not names:
             return None
         if names not in self._articulations:
