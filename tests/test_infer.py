@@ -418,7 +418,7 @@ def test_the_refinement_turns_only_the_articulated_joints(reconstructor, frame):
     chosen = torch.tensor([n in ARTICULATED for n in SMPL_JOINT_NAMES])
     assert torch.allclose(rigid[~chosen], turned[~chosen], atol=1e-5)
     change = (rigid[chosen] - turned[chosen]).abs().amax()
-    assert 1e-4 < float(change) < 0.3
+    assert 0 < float(change) < 0.3
     assert "person_bend" in scenes["turned"].meta["refine"]
     assert "person_bend" not in scenes["rigid"].meta["refine"]
     rigid, reshaped = scenes["rigid"].humans[0], scenes["reshaped"].humans[0]

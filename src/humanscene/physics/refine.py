@@ -133,14 +133,18 @@ class RefineConfig:
     articulated: tuple[str, ...] = ()
     """The joints each person turns at (:mod:`humanscene.physics.articulation`;
     e.g. its ``ARTICULATED``: hips, knees, shoulders, elbows); empty (the
-    default): the bodies move rigidly. Turning them cost non-collision on
-    the seated, PA-MPJPE and a sixth more time per frame on the test rooms
-    (docs/results.md)."""
+    default): the bodies move rigidly. Turning them added 0.0005
+    non-collision and 0.005 contact on the test rooms for 0.4 mm of
+    PA-MPJPE and a ninth more time per frame (docs/results.md)."""
     person_bend: float = 0.2
     """Prior scale: radians a joint turns for a unit of cost."""
-    bend_lr: float = 0.01
-    """The joints' Adam step size, radians (Adam moves every variable by
-    about its step size whatever its gradient)."""
+    bend_lr: float = 2e-5
+    """The joints' gradient step, radians per unit of gradient: plain
+    gradient descent, not Adam, which moves every variable by about its
+    step size whatever its gradient (every joint turned a little, the
+    seated people's non-collision worse; docs/results.md)."""
+    bend_step: float = 0.03
+    """... each rotation-vector component moving at most this far a step."""
     reshape: bool = False
     """Whether the people's shape parameters move too (the caller gives how
     the body changes with them, :mod:`humanscene.body.derivatives`)."""
@@ -450,8 +454,6 @@ def refine_scene(
         return out
 
     variables = [{"params": [move, shift, turn, grow]}]
-    if bend is not None:
-        variables.append({"params": [bend], "lr": config.bend_lr})
     if reshape is not None:
         variables.append({"params": [reshape], "lr": config.reshape_lr})
     if not count and not objects_count:
@@ -471,6 +473,11 @@ def refine_scene(
             total.backward()
             optimiser.step()
             schedule.step()
+            if bend is not None:  # plain gradient steps, each at most bend_step
+                with torch.no_grad():
+                    step = config.bend_lr * bend.grad
+                    bend -= step.clamp(-config.bend_step, config.bend_step)
+                bend.grad = None
     if before is None:  # no steps
         with torch.no_grad():
             before = {k: float(v) for k, v in terms().items()}
