@@ -586,24 +586,23 @@ class Reconstructor:
         except InputError:  # SMPL-X without PROX's segment files: no contact term
             segments = None
         articulation = self._articulation()
-        shape_change = None
-        if self.refine.reshape and count:
-            shape_change = shape_derivatives(
-                self.body, *(torch.stack([getattr(h, k) for h in humans])
-                             for k in ("pose", "shape", "transl")),
-            )  # fmt: skip
-        posed = {}  # the turned or reshaped bodies, once through the body model
+        shape_change, posed = None, {}  # posed: the turned or reshaped bodies
+        if count and (articulation is not None or self.refine.reshape):
+            pose0, shape0, transl0 = (
+                torch.stack([getattr(h, k) for h in humans]).float()
+                for k in ("pose", "shape", "transl")
+            )
+            if self.refine.reshape:
+                shape_change = shape_derivatives(self.body, pose0, shape0, transl0)
 
         def posed_body(turns: Tensor | None, reshape: Tensor | None) -> Tensor:
-            pose = torch.stack([h.pose for h in humans]).float()
-            shape = torch.stack([h.shape for h in humans]).float()
+            pose, shape = pose0, shape0
             if turns is not None:
                 pose = turned_pose(pose, articulation.joints, turns)
             if reshape is not None:
                 shape = shape + reshape
             with torch.autocast("cpu", enabled=False):
-                transl = torch.stack([h.transl for h in humans]).float()
-                posed["body"] = self.body(pose, shape, transl)
+                posed["body"] = self.body(pose, shape, transl0)
             posed["pose"], posed["shape"] = pose, shape
             return posed["body"].vertices
 
@@ -621,8 +620,6 @@ class Reconstructor:
         meta["refine"] = {
             k: {"before": a, "after": b} for k, (a, b) in result.energy.items()
         }
-        if (result.turns is not None or result.reshape is not None) and not posed:
-            posed_body(result.turns, result.reshape)  # no snap read them
         move = result.translation
         humans = [
             dataclasses.replace(

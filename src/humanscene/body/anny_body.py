@@ -23,7 +23,7 @@ import torch
 from torch import Tensor, nn
 
 from humanscene.body.anny_data import anny_model
-from humanscene.body.base import BodyOutput
+from humanscene.body.base import BodyOutput, subtrees
 from humanscene.body.segments import load_segments
 from humanscene.constants import SMPL_JOINT_NAMES
 
@@ -126,14 +126,11 @@ class AnnyBody(nn.Module):
         return torch.full((self.shape_dim,), 0.5, device=self.faces.device)
 
     def subtree_weights(self, joints: Sequence[str]) -> Tensor:
-        labels, parents = list(self.model.bone_labels), self.model.bone_parents
-        below = torch.zeros(len(joints), len(labels), dtype=torch.bool)
-        for j, joint in enumerate(joints):
-            for bone in ANNY_JOINT_BONES[joint]:
-                below[j, labels.index(bone)] = True
-        for bone, parent in enumerate(parents):  # parents precede their children
-            if parent >= 0:
-                below[:, bone] |= below[:, parent]
+        labels = list(self.model.bone_labels)
+        below = subtrees(
+            self.model.bone_parents,
+            [[labels.index(bone) for bone in ANNY_JOINT_BONES[j]] for j in joints],
+        )
         indices = self.model.vertex_bone_indices.long()
         weights = self.model.vertex_bone_weights.float()
         return (weights[:, None] * below[:, indices].permute(1, 0, 2)).sum(-1)

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
+import torch
 from torch import Tensor
 
 
@@ -20,6 +21,19 @@ class BodyOutput:
 
     vertices: Tensor
     joints: Tensor
+
+
+def subtrees(parents: Sequence[int], roots: Sequence[Sequence[int]]) -> Tensor:
+    """(len(roots), len(parents)) bool: the nodes of a tree at or below any
+    of each row's roots; ``parents[k]`` is node k's parent (-1 for the
+    root), and parents come before their children."""
+    below = torch.zeros(len(roots), len(parents), dtype=torch.bool)
+    for row, nodes in enumerate(roots):
+        below[row, list(nodes)] = True
+    for node, parent in enumerate(parents):
+        if parent >= 0:
+            below[:, node] |= below[:, parent]
+    return below
 
 
 @runtime_checkable

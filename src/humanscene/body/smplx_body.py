@@ -20,7 +20,7 @@ import smplx
 import torch
 from torch import Tensor, nn
 
-from humanscene.body.base import BodyOutput
+from humanscene.body.base import BodyOutput, subtrees
 from humanscene.constants import CONTACT_SEGMENTS, SMPL_JOINT_NAMES
 from humanscene.errors import InputError
 from humanscene.geometry.rotations import rotation_x
@@ -181,13 +181,9 @@ class SmplxBody(nn.Module):
         return torch.zeros(self.shape_dim, device=self.faces.device)
 
     def subtree_weights(self, joints: Sequence[str]) -> Tensor:
-        parents = self.layer.parents.tolist()
-        below = torch.zeros(len(joints), len(parents), dtype=torch.bool)
-        for j, joint in enumerate(joints):
-            below[j, SMPL_JOINT_NAMES.index(joint)] = True
-        for bone, parent in enumerate(parents):  # parents precede their children
-            if parent >= 0:
-                below[:, bone] |= below[:, parent]
+        below = subtrees(
+            self.layer.parents.tolist(), [[SMPL_JOINT_NAMES.index(j)] for j in joints]
+        )
         return self.layer.lbs_weights.float() @ below.T.float()
 
     def forward(self, pose: Tensor, shape: Tensor, transl: Tensor) -> BodyOutput:

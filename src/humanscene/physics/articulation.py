@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from humanscene.body.base import subtrees
 from humanscene.constants import SMPL_JOINT_NAMES, SMPL_PARENTS
 from humanscene.geometry.rotations import axis_angle_to_matrix
 
@@ -29,19 +30,8 @@ ARTICULATED: tuple[str, ...] = (
     "left_hip", "right_hip", "left_knee", "right_knee",
     "left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
 )  # fmt: skip
-"""The joints the refinement turns by default: the legs and arms, which
-meet the furniture."""
-
-
-def _below(names: Sequence[str]) -> Tensor:
-    """(24, n) bool: SMPL joint k is at or below each named joint."""
-    below = torch.zeros(len(SMPL_JOINT_NAMES), len(names), dtype=torch.bool)
-    for j, name in enumerate(names):
-        below[SMPL_JOINT_NAMES.index(name), j] = True
-    for k, parent in enumerate(SMPL_PARENTS):  # parents precede their children
-        if parent >= 0:
-            below[k] |= below[parent]
-    return below
+"""The joints to turn (``RefineConfig.articulated``, empty by default):
+the legs and arms, which meet the furniture."""
 
 
 @dataclass
@@ -68,8 +58,8 @@ class Articulation:
         unknown = [n for n in names if n not in body.pose_joints[1:]]
         if unknown:
             raise ValueError(f"not turnable joints of {body.name}: {unknown}")
-        below = _below(names)
         joints = torch.tensor([SMPL_JOINT_NAMES.index(n) for n in names])
+        below = subtrees(SMPL_PARENTS, joints[:, None].tolist()).T  # (24, n)
         depth = below[joints].sum(1) - 1  # chosen joints above each one
         levels = [
             torch.nonzero(depth == d)[:, 0] for d in range(int(depth.max()), -1, -1)

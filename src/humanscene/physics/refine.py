@@ -331,8 +331,8 @@ def refine_scene(
             ``config.reshape``; else None: the shapes are kept.
         posed_body: the bodies' world vertices (P, V, 3), before the
             people's moves, for the turns and the shape change (the body
-            model): where given, the snap reads them, not their linear
-            approximation.
+            model): where given, called once after the steps where either
+            changed, and the snap reads them, not their linear approximation.
     """
     config = config or RefineConfig()
     width, height = size
@@ -491,13 +491,14 @@ def refine_scene(
             refined = current()
     turns = None if bend is None else bend.detach()
     shaped = None if reshape is None else reshape.detach()
+    exact = None  # the turned or reshaped bodies' sampled points, exactly
+    if posed_body is not None and (bend is not None or reshape is not None):
+        with torch.no_grad():
+            exact = posed_body(turns, shaped)[:, sampled].float()
     if config.snap and touch is not None and count:
         parts = layout.boxes(refined) if objects_count else None
         with torch.no_grad():
-            points = posed()[0]
-            if posed_body is not None and (bend is not None or reshape is not None):
-                exact = posed_body(turns, shaped)[:, sampled].float()
-                points = exact + move[:, None]
+            points = posed()[0] if exact is None else exact + move[:, None]
             move += _snapped(points, rows, touch, parts, config)
     with torch.no_grad():
         after = {k: float(v) for k, v in terms().items()}
