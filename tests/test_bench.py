@@ -25,8 +25,10 @@ def test_the_bench_frame_is_deterministic_and_in_the_image():
 def test_a_tiny_bench_times_both_configurations():
     torch.manual_seed(0)
     result = run_bench(frames=1, warmup=0, width=96, height=64)
-    assert set(result) == {"reference", "runtime", "cpu", "paper", "shipped"}
+    assert set(result) == {"reference", "runtime", "precision", "cpu", "paper",
+                           "shipped"}  # fmt: skip
     assert result.pop("runtime") == "torch"  # $HUMANSCENE_RUNTIME in conftest
+    assert result.pop("precision") == "bf16"  # auto: int8 needs openvino
     cpu = result.pop("cpu")
     assert (
         cpu["name"] and cpu["cores"] >= 1 and set(cpu["matrix"]) <= set(MATRIX_FEATURES)
@@ -74,7 +76,8 @@ def test_the_reference_is_timed_between_the_frames():
 def test_bench_json(capsys):
     assert main(["bench", "--json", "--frames", "1", "--size", "320x240"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert set(result) == {"reference", "runtime", "cpu", "paper", "shipped"}
+    assert set(result) == {"reference", "runtime", "precision", "cpu", "paper",
+                           "shipped"}  # fmt: skip
     assert result["paper"]["ratio"] > 0
     assert main(["bench", "--frames", "1", "--size", "320x240"]) == 0
     text = capsys.readouterr().out

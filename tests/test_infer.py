@@ -516,6 +516,13 @@ def test_int8_calibrates_every_trunk_on_synthetic_frames_once(
         assert len(list((tmp_path / "openvino").glob("*-int8/model.xml"))) == 5
         never = functools.partial(pytest.fail, "calibrated again")
         Reconstructor(*nets, "int8", layout, runtime="openvino", calibration=never)
+        from humanscene.models import runtime
+
+        monkeypatch.setattr(runtime, "cpu_flags", lambda: {"avx512_vnni"})
+        auto = Reconstructor(*nets, layout_net=layout, runtime="openvino",
+                             calibration=never)  # fmt: skip
+        assert auto.precision == "int8"  # VNNI, no AMX: read from the cache
+        assert Reconstructor(*nets, runtime="torch").precision == "bf16"
         with pytest.raises(InputError, match="openvino only"):
             Reconstructor(*nets, "int8", runtime="torch")
     finally:  # the shared networks back as the fixture made them

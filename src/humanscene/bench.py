@@ -39,6 +39,7 @@ from humanscene.infer import Reconstructor, default_intrinsics
 from humanscene.models.checkpoints import load_human_net, load_object_net
 from humanscene.models.human_net import build_human_net
 from humanscene.models.object_net import build_object_net
+from humanscene.models.runtime import cpu_flags
 from humanscene.physics.refine import RefineConfig, refine_config
 from humanscene.scene import Camera
 from humanscene.synth.calibration import calibration_frames
@@ -60,7 +61,7 @@ def cpu_description(cpuinfo: str | None = None) -> dict:
             cpuinfo = ""
     lines = (line.partition(":") for line in cpuinfo.splitlines())
     fields = {key.strip(): value.strip() for key, _, value in lines if value}
-    flags = set(fields.get("flags", "").split())
+    flags = cpu_flags(cpuinfo)
     return {
         "name": fields.get("model name") or platform.processor() or "unknown",
         "cores": os.cpu_count(),
@@ -179,11 +180,11 @@ def run_bench(
     warmup: int = 3,
     width: int = 640,
     height: int = 480,
-    precision: str = "bf16",
+    precision: str = "auto",
     refine: bool | RefineConfig = True,
     runtime: str | None = None,
 ) -> dict:
-    """``{"reference": {"median_s"}, "runtime", "cpu", config: {"median_s",
+    """``{"reference": {"median_s"}, "runtime", "precision", "cpu", config: {"median_s",
     "p90_s", "ratio", "load_s", "first_frame_s", "stages": {stage: median_s}}}``
     (``cpu``: :func:`cpu_description`):
     the configurations' frames and the reference's passes interleaved
@@ -203,6 +204,7 @@ def run_bench(
         warmup,
     )  # fmt: skip
     out["runtime"] = reconstructors[CONFIGURATIONS[0]].runtime
+    out["precision"] = reconstructors[CONFIGURATIONS[0]].precision
     out["cpu"] = cpu_description()
     for name in CONFIGURATIONS:
         out[name]["load_s"] = load[name]

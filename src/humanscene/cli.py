@@ -416,7 +416,7 @@ def run_bench_command(args: argparse.Namespace) -> int:
         size = f"{width}x{height}"
         threads = torch.get_num_threads()
         print(
-            bench_markdown(result, args.frames, size, args.precision, threads), end=""
+            bench_markdown(result, args.frames, size, result["precision"], threads), end=""
         )
     return 0
 
@@ -445,11 +445,12 @@ def run_pack_command(args: argparse.Namespace) -> int:
 
 def _inference_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--precision", choices=["bf16", "32", "int8"], default="bf16",
+        "--precision", choices=["auto", "bf16", "32", "int8"], default="auto",
         help="bf16: the image trunks and the large linear layers in bfloat16, "
-        "the rest float32 (default); 32: all float32; int8: the trunks "
-        "quantized (openvino; calibrated once on synthetic rooms, then "
-        "cached), the large linear layers bfloat16",
+        "the rest float32; 32: all float32; int8: the trunks quantized "
+        "(openvino; calibrated once on synthetic rooms, then cached), the "
+        "large linear layers bfloat16; auto (default): int8 on openvino where "
+        "the CPU has VNNI but no AMX, else bf16",
     )  # fmt: skip
     parser.add_argument(
         "--refine", action=argparse.BooleanOptionalAction, default=True,

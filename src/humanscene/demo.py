@@ -48,7 +48,7 @@ def run_demo(
     frames: int = 4,
     object_ckpt=None,
     human_ckpt=None,
-    precision: str = "bf16",
+    precision: str = "auto",
     seed: int = DEMO_SEED,
     refine: bool | RefineConfig = True,
     runtime: str | None = None,

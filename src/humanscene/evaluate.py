@@ -282,7 +282,7 @@ def run_eval(
     split: str = "test",
     object_ckpt=None,
     human_ckpt=None,
-    precision: str = "bf16",
+    precision: str = "auto",
     limit: int | None = None,
     sheet_frames: int = SHEET_FRAMES,
     progress: bool = True,
@@ -338,7 +338,7 @@ def run_eval(
         if i in shown:
             sheet.append(comparison_row(image, pred, truth, reconstructor.body))
     metrics = evaluator.summary()
-    metrics["split"], metrics["precision"] = split, precision
+    metrics["split"], metrics["precision"] = split, reconstructor.precision
     metrics["runtime"] = reconstructor.runtime
     metrics["refine"], metrics["masks"] = bool(refine), masks
     if plain is not None:

@@ -67,7 +67,9 @@ from humanscene.models.layout_net import (
 from humanscene.models.object_boxes import decode_boxes
 from humanscene.models.object_net import ObjectNet, object_net_inputs
 from humanscene.models.runtime import (
+    AUTO,
     PRECISIONS,
+    auto_precision,
     default_runtime,
     use_bf16_linears,
     use_runtime,
@@ -179,8 +181,12 @@ class Reconstructor:
         precision: ``"bf16"`` (the image trunks in bfloat16, but HumanNet's
             and LayoutNet's EfficientNet-Lite0, and the large linear layers'
             weights, :func:`~humanscene.models.runtime.use_bf16_linears`; the
-            rest in float32), ``"32"``, or ``"int8"`` (OpenVINO: the trunks
-            quantized, the large linear layers as under bf16, the rest float32).
+            rest in float32), ``"32"``, ``"int8"`` (OpenVINO: the trunks
+            quantized, the large linear layers as under bf16, the rest
+            float32), or ``"auto"`` (the default): int8 on OpenVINO where the
+            CPU has int8 dot products but no AMX and ``calibration`` is
+            given, else bf16 (:func:`~humanscene.models.runtime.auto_precision`);
+            ``self.precision`` holds the one chosen.
         layout_net: optional LayoutNet (``load_layout_net``): without a camera
             pose, it gives the pose and the room's layout box.
         refine: the joint refinement's settings (:mod:`humanscene.physics.refine`),
@@ -201,24 +207,26 @@ class Reconstructor:
         object_net: ObjectNet,
         human_net: HumanNet,
         body: BodyModel,
-        precision: str = "bf16",
+        precision: str = AUTO,
         layout_net: LayoutNet | None = None,
         refine: RefineConfig | None = None,
         runtime: str | None = None,
         calibration: Callable[[BodyModel], list] | None = None,
     ) -> None:
-        if precision not in PRECISIONS:
+        if precision not in (AUTO, *PRECISIONS):
             raise InputError(
-                f"precision must be one of {PRECISIONS}; got {precision!r}"
+                f"precision must be one of {(AUTO, *PRECISIONS)}; got {precision!r}"
             )
         channels_last = torch.channels_last
         self.object_net = object_net.eval().to(memory_format=channels_last)
         self.human_net = human_net.eval().to(memory_format=channels_last)
         self.body = body
-        self.precision = precision
         self.layout_net = None if layout_net is None else layout_net.eval()
         self.refine = refine
         self.runtime = runtime or default_runtime()  # checked by use_runtime
+        if precision == AUTO:
+            precision = auto_precision(self.runtime, calibration is not None)
+        self.precision = precision
         trunks = self.object_net.trunk_inputs() + self.human_net.trunk_inputs()
         if self.layout_net is not None:
             trunks += self.layout_net.trunk_inputs()
@@ -239,7 +247,7 @@ class Reconstructor:
         cls,
         object_ckpt: str | Path | None = None,
         human_ckpt: str | Path | None = None,
-        precision="bf16",
+        precision: str = AUTO,
         layout_ckpt: str | Path | None = None,
         refine: bool | RefineConfig = True,
         runtime: str | None = None,
@@ -325,7 +333,10 @@ class Reconstructor:
             )
         height, width = image.shape[:2]
         images = image_tensor(image)[None]
-        meta: dict = {"generator": "humanscene.Reconstructor"}
+        meta: dict = {
+            "generator": "humanscene.Reconstructor",
+            "networks": f"trunks on {self.runtime}, {self.precision}",
+        }
         if detections.skipped:
             meta["skipped_detections"] = (
                 f"classes without a counterpart here: {sorted(set(detections.skipped))}"

@@ -7,8 +7,10 @@ from humanscene.models.backbones import ResNetTrunk
 from humanscene.models.runtime import (
     LARGE_LINEAR,
     Bf16Linear,
+    auto_precision,
     check_runtime,
     compile_trunk,
+    cpu_flags,
     default_runtime,
     trunk_precision,
     use_bf16_linears,
@@ -164,6 +166,28 @@ def test_int8_runs_on_openvino_only(monkeypatch):
     )  # fmt: skip
     with pytest.raises(InputError, match="pip install nncf"):
         check_runtime("openvino", "int8")
+
+
+def test_auto_precision_is_int8_on_vnni_cpus_without_amx(monkeypatch):
+    zen4 = {"avx2", "avx512f", "avx512_bf16", "avx512_vnni"}
+    sapphire_rapids = zen4 | {"amx_bf16", "amx_int8", "amx_tile"}
+    assert auto_precision("openvino", True, zen4) == "int8"
+    assert auto_precision("openvino", True, sapphire_rapids) == "bf16"
+    assert auto_precision("openvino", True, {"avx2"}) == "bf16"  # no VNNI
+    assert auto_precision("openvino", True, set()) == "bf16"  # not x86 Linux
+    assert auto_precision("torch", True, zen4) == "bf16"  # int8 is openvino's
+    assert auto_precision("openvino", False, zen4) == "bf16"  # nothing to calibrate
+    monkeypatch.setattr(
+        runtime.importlib.util, "find_spec",
+        lambda name: None if name == "nncf" else object(),
+    )  # fmt: skip
+    assert auto_precision("openvino", True, zen4) == "bf16"
+
+
+def test_the_cpu_flags_are_read_from_cpuinfo():
+    cpuinfo = "processor\t: 0\nmodel name\t: X\nflags\t\t: fpu avx2 avx_vnni\n\n"
+    assert cpu_flags(cpuinfo) == {"fpu", "avx2", "avx_vnni"}
+    assert cpu_flags("") == set() and cpu_flags("model name : X") == set()
 
 
 def test_a_read_only_cache_converts_in_memory(cache, trunk, monkeypatch):

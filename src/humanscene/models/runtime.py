@@ -50,6 +50,10 @@ from humanscene.errors import InputError
 
 RUNTIMES = ("torch", "openvino")
 PRECISIONS = ("bf16", "32", "int8")
+AUTO = "auto"  # int8 or bf16 by the CPU: :func:`auto_precision`
+# the CPU flags (/proc/cpuinfo) of int8 dot products and of AMX's bf16 tiles
+INT8_DOT_FLAGS = ("avx512_vnni", "avx_vnni")
+AMX_FLAG = "amx_bf16"
 PRECISION_HINTS = {"bf16": "bf16", "32": "f32", "int8": "f32"}
 RUNTIME_ENV = "HUMANSCENE_RUNTIME"
 TELEMETRY_ENV = "OPENVINO_TELEMETRY_OPTOUT"
@@ -61,6 +65,42 @@ def default_runtime() -> str:
     if os.environ.get(RUNTIME_ENV):
         return check_runtime(os.environ[RUNTIME_ENV])
     return "openvino" if importlib.util.find_spec("openvino") else "torch"
+
+
+def cpu_flags(cpuinfo: str | None = None) -> set[str]:
+    """The CPU's feature flags from ``/proc/cpuinfo`` (empty where there is
+    none: not Linux, or not x86)."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            return set()
+    for line in cpuinfo.splitlines():
+        key, _, value = line.partition(":")
+        if key.strip() == "flags":
+            return set(value.split())
+    return set()
+
+
+def auto_precision(
+    runtime: str, calibrated: bool, flags: set[str] | None = None
+) -> str:
+    """``"int8"`` where it is the faster and can run: on OpenVINO with NNCF
+    installed, calibration frames given (``calibrated``) and an x86 CPU with
+    int8 dot products (VNNI) but no AMX, where bf16 runs on vector units
+    (docs/results.md "int8": a shipped frame a sixth faster, the paper
+    configuration's a third); else ``"bf16"`` (with AMX, int8 gains a few
+    per cent for a half-minute calibration on the first launch)."""
+    flags = cpu_flags() if flags is None else flags
+    if (
+        runtime == "openvino"
+        and calibrated
+        and AMX_FLAG not in flags
+        and any(f in flags for f in INT8_DOT_FLAGS)
+        and importlib.util.find_spec("nncf") is not None
+    ):
+        return "int8"
+    return "bf16"
 
 
 def check_runtime(runtime: str, precision: str = "bf16") -> str:
