@@ -107,3 +107,27 @@ def test_gradients_reach_pose_and_shape(anny_body):
 def test_rejects_a_wrong_pose_shape(anny_body):
     with pytest.raises(ValueError, match=r"\(B, 24, 3, 3\)"):
         anny_body(torch.eye(3).repeat(1, 22, 1, 1), torch.rand(1, 6), torch.zeros(1, 3))
+
+
+def test_the_skinning_kernel_is_made_once_and_skins_as_anny_does(anny_body):
+    """anny builds its warp kernel in every forward; ours keeps one per
+    argument set, and the bodies come out as anny's own kernel gives them."""
+    skinning = pytest.importorskip("anny.skinning.warp_skinning")
+    if anny_body.model._skinning_method is not skinning.linear_blend_skinning:
+        pytest.skip("anny runs without warp here")
+    made = skinning.get_kernel
+    pose = rest(3)
+    pose[1, joint("left_knee")] = rotation_x(torch.tensor(1.0))
+    shape = torch.rand(3, 6, generator=torch.Generator().manual_seed(0))
+    transl = torch.randn(3, 3, generator=torch.Generator().manual_seed(1))
+    ours = anny_body(pose, shape, transl).vertices
+    kept, hits = made.cache_info().currsize, made.cache_info().hits
+    anny_body(pose[:1], shape[:1], transl[:1])
+    assert made.cache_info().currsize == kept >= 1
+    assert made.cache_info().hits == hits + 1
+    try:
+        skinning.get_kernel = made.__wrapped__  # anny's own: a kernel per call
+        theirs = anny_body(pose, shape, transl).vertices
+    finally:
+        skinning.get_kernel = made
+    assert torch.equal(ours, theirs)

@@ -15,6 +15,7 @@ anny's model data is built once per machine (:mod:`humanscene.body.anny_data`).
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 from collections.abc import Sequence
@@ -59,7 +60,8 @@ ANNY_PHENOTYPES = ("gender", "age", "muscle", "weight", "height", "proportions")
 
 
 def _quiet_warp() -> None:
-    """Initialise warp (anny's fast skinning) without its start-up chatter.
+    """Initialise warp (anny's fast skinning) without its start-up chatter,
+    its skinning kernel made once (:func:`_kernel_once`).
 
     The banner goes by the log level; on machines without a CUDA driver warp's
     native code also prints a "could not load the CUDA driver" notice on
@@ -71,18 +73,29 @@ def _quiet_warp() -> None:
         return
     warp.config.log_level = max(warp.config.log_level, warp.LOG_WARNING)
     if torch.cuda.is_available():
-        import anny.skinning.warp_skinning  # noqa: F401
+        import anny.skinning.warp_skinning as skinning
 
+        _kernel_once(skinning)
         return
     sys.stderr.flush()
     saved = os.dup(2)
     try:
         with open(os.devnull, "w") as devnull:
             os.dup2(devnull.fileno(), 2)
-            import anny.skinning.warp_skinning  # noqa: F401
+            import anny.skinning.warp_skinning as skinning
     finally:
         os.dup2(saved, 2)
         os.close(saved)
+    _kernel_once(skinning)
+
+
+def _kernel_once(skinning) -> None:
+    """anny (0.6) builds its warp skinning kernel anew in every forward
+    (``get_kernel``: a quarter of a one-person forward on the CPU, 2 of
+    9.5 ms); its arguments (bone count, warp dtypes) are hashable and the
+    kernel depends on them alone, so one per set of them is kept."""
+    if not hasattr(skinning.get_kernel, "cache_info"):
+        skinning.get_kernel = functools.cache(skinning.get_kernel)
 
 
 class AnnyBody(nn.Module):
