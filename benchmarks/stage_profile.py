@@ -4,7 +4,7 @@ RelationNet, regressors, box decoding, body model, refinement, template
 meshes, consistency, Scene building), on `humanscene bench`'s frame.
 
     python benchmarks/stage_profile.py [--config shipped|paper] [--frames N]
-        [--no-refine] [--runtime torch|openvino]
+        [--no-refine] [--runtime torch|openvino] [--precision auto|bf16|32|int8]
 
 Prints, per label, the milliseconds per frame (a label's time includes the
 labels inside it) and its share of the frame, and the busiest torch
@@ -24,7 +24,7 @@ from torch.profiler import ProfilerActivity, profile, record_function
 import humanscene.infer as infer
 from humanscene.bench import bench_frame, reconstructor_for
 from humanscene.body import load_body_model
-from humanscene.models.runtime import RUNTIMES
+from humanscene.models.runtime import AUTO, PRECISIONS, RUNTIMES
 
 # functions the Reconstructor calls by their names in humanscene.infer
 FUNCTIONS = {
@@ -77,6 +77,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=10)
     parser.add_argument("--no-refine", action="store_true")
     parser.add_argument("--runtime", choices=RUNTIMES, default=None)
+    parser.add_argument("--precision", choices=[AUTO, *PRECISIONS], default=AUTO)
     args = parser.parse_args()
     for name, label in FUNCTIONS.items():
         setattr(infer, name, labelled(getattr(infer, name), label))
@@ -85,7 +86,7 @@ def main() -> None:
         setattr(infer.Reconstructor, name, labelled(method, label))
     body = load_body_model("anny")
     reconstructor = reconstructor_for(
-        args.config, "bf16", body, not args.no_refine, args.runtime
+        args.config, args.precision, body, not args.no_refine, args.runtime
     )
     label_modules(reconstructor)
     image, detections, camera = bench_frame(640, 480)
@@ -104,7 +105,8 @@ def main() -> None:
         if label in events:
             ms = events[label].cpu_time_total / args.frames / 1e3
             rows.append((ms, label))
-    print(f"{args.config}, 640x480, bf16, refine {not args.no_refine}, trunks "
+    print(f"{args.config}, 640x480, {reconstructor.precision}, refine "
+          f"{not args.no_refine}, trunks "
           f"on {reconstructor.runtime}, {args.frames} frames, "
           f"torch {torch.__version__}")  # fmt: skip
     print("| step | ms per frame | share |\n|---|---|---|")
