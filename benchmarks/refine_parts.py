@@ -3,7 +3,7 @@ dataset's test frames with the networks alone, the default refinement and
 refinements with some of its settings (``RefineConfig`` fields) changed, all
 on the same frames in one process.
 
-    python benchmarks/refine_parts.py --data DATA [--limit N] \
+    python benchmarks/refine_parts.py --data DATA [--limit N] [--precision P] \
         [NAME=FIELD:VALUE[,FIELD:VALUE...] ...]
 
     e.g. nofit=keypoint_fit:False nolift=lift:False nosnap=snap:False \
@@ -69,10 +69,14 @@ def main() -> None:
     parser.add_argument("--data", required=True)
     parser.add_argument("--split", default="test")
     parser.add_argument("--limit", type=int)
+    parser.add_argument(
+        "--precision", default="bf16", choices=["auto", "bf16", "32", "int8"],
+        help="the networks' (default bf16, as docs/results.md's tables)",
+    )  # fmt: skip
     parser.add_argument("variants", nargs="*", type=variant)
     args = parser.parse_args()
     reconstructor = Reconstructor.from_checkpoint(
-        refine=True, calibration=calibration_frames
+        precision=args.precision, refine=True, calibration=calibration_frames
     )
     configs = {"alone": None, "default": RefineConfig(), **dict(args.variants)}
     frames = dataset_frames(args.data, args.split, reconstructor.body)

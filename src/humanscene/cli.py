@@ -415,9 +415,8 @@ def run_bench_command(args: argparse.Namespace) -> int:
     else:
         size = f"{width}x{height}"
         threads = torch.get_num_threads()
-        print(
-            bench_markdown(result, args.frames, size, result["precision"], threads), end=""
-        )
+        precision = result["precision"]
+        print(bench_markdown(result, args.frames, size, precision, threads), end="")
     return 0
 
 

@@ -5,6 +5,8 @@ from humanscene.geometry import (
     camera_to_world,
     invert_rigid,
     project,
+    project_world,
+    projection_matrix,
     ray_directions,
     unproject,
     world_to_camera,
@@ -77,3 +79,13 @@ def test_projected_box_clips_to_the_frustum():
     )
     outside = torch.tensor([[5.0, 5.0, 1.0], [6.0, 5.0, 1.0], [5.0, 6.0, 1.0]])
     assert projected_box(outside, face, k, 100, 100) is None
+
+
+def test_projecting_world_points_through_one_matrix(rng):
+    world_from_camera = rigid(rng)
+    camera = torch.rand(4, 6, 3, generator=rng) + torch.tensor([-0.5, -0.5, 1.0])
+    points = camera_to_world(camera, world_from_camera)
+    projection = projection_matrix(K, invert_rigid(world_from_camera))
+    assert projection.shape == (3, 4)
+    uv = project_world(points, projection)
+    assert torch.allclose(uv, project(camera, K), atol=1e-3)

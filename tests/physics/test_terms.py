@@ -4,6 +4,7 @@ import pytest
 import torch
 
 from humanscene.geometry.boxes import Box3D
+from humanscene.geometry.rotations import rotation_z
 from humanscene.physics.terms import (
     PartLayout,
     objects_overlap,
@@ -88,10 +89,14 @@ def test_boxes_overlap_is_the_separating_axis_depth():
     cases = [(0.9, 0.0, 0.1), (1.0, 0.0, 0.0), (1.1, 0.0, 0.0),  # squares side by side
              (1.1, math.pi / 4, 0.5 * 2**0.5 + 0.5 - 1.1),  # a turned one's corner in
              (1.25, math.pi / 4, 0.0)]  # fmt: skip
+    spin = torch.eye(4)
+    spin[:3, :3] = rotation_z(torch.tensor(0.7))
     for x, yaw, depth in cases:
         boxes = Box3D.stack([box(0.0), box(x, yaw)])
         assert float(boxes_overlap(boxes)) == pytest.approx(depth**2, abs=1e-6)
         assert overlapping_pairs(boxes)[0] == (depth > 1e-6)  # what the metric counts
+        turned = boxes.transform(spin)  # both turned: the same depth
+        assert float(boxes_overlap(turned)) == pytest.approx(depth**2, abs=1e-6)
     above = Box3D.stack([box(0.0), Box3D.from_yaw(torch.tensor([0.0, 0, 1.6]),
                          torch.ones(3), torch.tensor(0.0))])  # fmt: skip
     assert float(boxes_overlap(above)) == 0.0 and float(boxes_overlap(above, 0.2)) > 0

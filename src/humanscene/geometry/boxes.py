@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -45,6 +46,12 @@ BOX_FACES = torch.tensor(
 # docs/spec.md §1: outward face normals +x, -x, +y, -y, +z, -z as signed box axes.
 FACE_AXES = (0, 0, 1, 1, 2, 2)
 FACE_SIGNS = torch.tensor([1, -1, 1, -1, 1, -1], dtype=torch.float64)
+
+
+@functools.cache
+def _corner_signs(dtype: torch.dtype, device: torch.device) -> Tensor:
+    """``CORNER_SIGNS`` in a dtype and on a device, converted once."""
+    return CORNER_SIGNS.to(dtype=dtype, device=device)
 
 
 @dataclass(frozen=True)
@@ -112,7 +119,7 @@ class Box3D:
 
     def corners(self) -> Tensor:
         """(..., 8, 3) corners in the order of docs/spec.md §1."""
-        signs = CORNER_SIGNS.to(self.center)
+        signs = _corner_signs(self.center.dtype, self.center.device)
         local = signs * (self.size[..., None, :] / 2)
         return local @ self.rotation.transpose(-1, -2) + self.center[..., None, :]
 

@@ -52,12 +52,12 @@ def _axis_rotation(angle: Tensor, axis: int) -> Tensor:
     c, s = torch.cos(angle), torch.sin(angle)
     one, zero = torch.ones_like(c), torch.zeros_like(c)
     if axis == 0:
-        rows = [(one, zero, zero), (zero, c, -s), (zero, s, c)]
+        rows = (one, zero, zero, zero, c, -s, zero, s, c)
     elif axis == 1:
-        rows = [(c, zero, s), (zero, one, zero), (-s, zero, c)]
+        rows = (c, zero, s, zero, one, zero, -s, zero, c)
     else:
-        rows = [(c, -s, zero), (s, c, zero), (zero, zero, one)]
-    return torch.stack([torch.stack(row, dim=-1) for row in rows], dim=-2)
+        rows = (c, -s, zero, s, c, zero, zero, zero, one)
+    return torch.stack(rows, dim=-1).unflatten(-1, (3, 3))  # one stack: fewer ops
 
 
 def rotation_x(angle: Tensor) -> Tensor:

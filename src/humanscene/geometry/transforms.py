@@ -48,6 +48,19 @@ def project(points_cam: Tensor, K: Tensor) -> Tensor:
     return homogeneous[..., :2] / homogeneous[..., 2:].clamp_min(1e-6)
 
 
+def projection_matrix(K: Tensor, camera_from_world: Tensor) -> Tensor:
+    """``K [R | t]`` (3, 4): homogeneous pixels of world points, for
+    :func:`project_world` (one product per call instead of two)."""
+    return K @ camera_from_world[..., :3, :]
+
+
+def project_world(points: Tensor, projection: Tensor) -> Tensor:
+    """:func:`project` of world points (..., N, 3) through a
+    :func:`projection_matrix` (3, 4): pixels (..., N, 2), z clamped at 1e-6."""
+    homogeneous = points @ projection[:, :3].T + projection[:, 3]
+    return homogeneous[..., :2] / homogeneous[..., 2:].clamp_min(1e-6)
+
+
 def ray_directions(uv: Tensor, K: Tensor) -> Tensor:
     """Unit viewing rays ``normalise(K^-1 [u, v, 1])`` for pixels (..., N, 2)."""
     ones = torch.ones_like(uv[..., :1])

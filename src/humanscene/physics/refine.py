@@ -43,7 +43,13 @@ from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.rotations import rotation_z
 from humanscene.geometry.sdf import box_signed_distance
-from humanscene.geometry.transforms import invert_rigid, project, transform_points
+from humanscene.geometry.transforms import (
+    invert_rigid,
+    project,
+    project_world,
+    projection_matrix,
+    transform_points,
+)
 from humanscene.physics.articulation import (
     Articulation,
     articulate,
@@ -284,14 +290,11 @@ def _inside_counts(body: Tensor, rises: Tensor, parts: Box3D | None) -> Tensor:
     return inside.view(count, candidates).to(rises)
 
 
-def _image_box(corners_cam: Tensor, K: Tensor, width: int, height: int) -> Tensor:
-    """(M, 4) the 2D boxes of projected corners (M, 8, 3), clipped to the image."""
-    uv = project(corners_cam, K)
-    low, high = uv.amin(dim=-2), uv.amax(dim=-2)
-    limit = torch.tensor([width, height], dtype=uv.dtype)
-    return torch.cat(
-        [low.clamp(min=0).minimum(limit), high.clamp(min=0).minimum(limit)], -1
-    )
+def _image_box(uv: Tensor, limit: Tensor) -> Tensor:
+    """(M, 4) the 2D boxes of projected corners (M, 8, 2), clipped to the
+    image (``limit``: its width and height)."""
+    box = torch.cat([uv.amin(dim=-2), uv.amax(dim=-2)], -1)
+    return box.clamp(min=0).minimum(limit)
 
 
 def refine_scene(
@@ -344,8 +347,13 @@ def refine_scene(
     joints = joints.float().detach()
     K, pose = K.float(), world_from_camera.float()
     view = invert_rigid(pose)  # camera from world, once
-    uv0 = project(transform_points(view, joints), K)
+    projection = projection_matrix(K, view)
+    uv0 = project_world(joints, projection)
+    limit = torch.tensor([width, height] * 2, dtype=torch.float32)
     person_scale = (person_boxes[:, 2:] - person_boxes[:, :2]).amax(-1).float()
+    # the image term's weight per joint coordinate: a mean over them, in box sides
+    image_weight = config.person_image / (2 * joints.shape[1] * person_scale.square())
+    image_weight = image_weight[:, None, None]
     center0, size0 = objects.center.float().detach(), objects.size.float().detach()
     yaw0 = objects.yaw.float().detach()
     diagonal = float((width**2 + height**2) ** 0.5)
@@ -355,6 +363,9 @@ def refine_scene(
         else torch.zeros(0, dtype=torch.bool)
     ).float()
 
+    box_target = object_boxes.float() / diagonal
+    if touch is not None:  # as floats, converted once
+        touched, untouched = touch.float(), (~touch).float()
     layout = PartLayout(layout.owner, layout.center.float(), layout.size.float())
     other = other_objects(layout.owner).float() if config.overlap else None
     initial_parts = layout.boxes(objects.to(torch.float32))
@@ -402,41 +413,35 @@ def refine_scene(
         out = {}
         if count:
             points, skeleton = posed()  # (P, N, 3), (P, J, 3)
-            floor = points[..., 2]  # height over the floor, (P, N)
-            depth = penetration(floor, config.contact_depth).sum()
-            nearest = floor[:, rows] if rows is not None else None  # (P, 7, S)
+            distance = points[..., 2]  # height over the floor, (P, N)
+            depth = penetration(distance, config.contact_depth).sum()
             if near_count:
                 near_parts = near_layout.boxes(boxes)
                 to_parts = box_signed_distance(points.reshape(-1, 3), near_parts)
                 depth = depth + penetration(to_parts, config.contact_depth).sum()
                 if rows is not None:
-                    by_point = to_parts.view(count, -1, near_count)[:, rows].amin(-1)
-                    nearest = torch.minimum(nearest, by_point)
-            uv = project(transform_points(view, skeleton), K)
-            drift = (uv - uv0) / person_scale[:, None, None]
+                    nearest = to_parts.view(count, -1, near_count).amin(-1)
+                    distance = torch.minimum(distance, nearest)
+            drift = project_world(skeleton, projection) - uv0
             out["penetration"] = config.penetration * depth
-            if nearest is not None:  # each segment's nearest point, (P, 7)
-                gap = nearest.amin(-1) + config.contact_depth
+            if rows is not None:  # each segment's nearest point, (P, 7)
+                gap = distance[:, rows].amin(-1) + config.contact_depth
                 robust = robust_gap(gap, config.contact_sigma)
                 if touch is not None:
-                    robust = robust * ~touch
-                    out["touch"] = config.touch * (gap.abs() * touch).sum()
+                    robust = robust * untouched
+                    out["touch"] = config.touch * (gap.abs() * touched).sum()
                 out["contact"] = config.contact * robust.sum()
-            out["person_image"] = (
-                config.person_image * drift.square().mean((1, 2)).sum()
-            )
+            out["person_image"] = (drift.square() * image_weight).sum()
             out["person_move"] = (move / config.person_move).square().sum()
             if bend is not None:
                 out["person_bend"] = (bend / config.person_bend).square().sum()
             if reshape is not None:
                 out["person_reshape"] = (reshape / config.person_reshape).square().sum()
         if objects_count:
-            corners = transform_points(view, boxes.corners())
-            box2d = _image_box(corners, K, width, height)
+            box2d = _image_box(project_world(boxes.corners(), projection), limit)
             error = torch.nn.functional.smooth_l1_loss(
-                box2d / diagonal, object_boxes.float() / diagonal,
-                reduction="none", beta=0.01,
-            ).sum(-1)  # fmt: skip
+                box2d / diagonal, box_target, reduction="none", beta=0.01
+            ).sum(-1)
             if config.overlap:
                 parts = layout.boxes(boxes)
                 out["overlap"] = config.overlap * objects_overlap(parts, other)
@@ -469,8 +474,7 @@ def refine_scene(
             values = terms()
             if before is None:  # the terms where the networks put everything
                 before = {k: float(v.detach()) for k, v in values.items()}
-            total = sum(values.values())
-            total.backward()
+            torch.stack(list(values.values())).sum().backward()
             optimiser.step()
             schedule.step()
             if bend is not None:  # plain gradient steps, each at most bend_step

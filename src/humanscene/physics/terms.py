@@ -187,18 +187,18 @@ def _pair_overlaps(boxes: Box3D, a: Tensor, b: Tensor) -> tuple[Tensor, Tensor, 
     extents along the four edge normals of the two footprints and the
     vertical (all positive for boxes that interpenetrate), those normals
     (P, 4, 2), and b's centre from a's along them (P, 4)."""
-    axes_xy = boxes.rotation[..., :2, :2]  # (M, 2, 2): columns, the footprint's edges
-    half = boxes.size[:, :2] / 2
-    normals = torch.cat([axes_xy[a], axes_xy[b]], dim=-1).transpose(-1, -2)  # (P, 4, 2)
-
-    def extent(index: Tensor) -> Tensor:  # (P, 4): half width along each normal
-        return ((normals @ axes_xy[index]).abs() * half[index][:, None, :]).sum(-1)
-
-    gap = (normals @ (boxes.center[b, :2] - boxes.center[a, :2])[..., None])[..., 0]
-    overlap_xy = extent(a) + extent(b) - gap.abs()  # (P, 4)
-    overlap_z = (boxes.size[a, 2] + boxes.size[b, 2]) / 2 - (
-        boxes.center[b, 2] - boxes.center[a, 2]
-    ).abs()
+    both = torch.stack([a, b])  # (2, P): one gather per field, elementwise after
+    rotation, size, center = boxes.rotation[both], boxes.size[both], boxes.center[both]
+    x, y = rotation[..., :2, 0], rotation[..., :2, 1]  # (2, P, 2): the edges
+    normals = torch.stack([x[0], y[0], x[1], y[1]], dim=1)  # (P, 4, 2)
+    edges = torch.stack([x, y])[..., None, :]  # (2 edges, 2 boxes, P, 1, 2)
+    cosines = (edges * normals).sum(-1).abs()  # (2, 2, P, 4)
+    half = (size[..., :2] / 2).permute(2, 0, 1)[..., None]  # (2, 2, P, 1)
+    extent = (cosines * half).sum((0, 1))  # (P, 4): both half widths summed
+    offset = center[1] - center[0]  # b's centre from a's
+    gap = (normals * offset[:, None, :2]).sum(-1)  # (P, 4)
+    overlap_xy = extent - gap.abs()
+    overlap_z = size[..., 2].sum(0) / 2 - offset[:, 2].abs()
     return torch.cat([overlap_xy, overlap_z[:, None]], dim=1), normals, gap
 
 
