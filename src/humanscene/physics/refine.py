@@ -297,6 +297,39 @@ def _image_box(uv: Tensor, limit: Tensor) -> Tensor:
     return box.clamp(min=0).minimum(limit)
 
 
+class _Adam:
+    """Adam (``torch.optim.Adam``'s update, default betas and epsilon) over a
+    few small tensors, each with its step size, by ``torch._foreach`` calls:
+    ``torch.optim``'s bookkeeping per step (its ``fused`` kernel included)
+    took a twelfth of the refinement. A tensor without a gradient is left."""
+
+    def __init__(self, params: list[Tensor], rates: list[float]) -> None:
+        self.params, self.rates, self.steps = params, rates, 0
+        self.mean = [torch.zeros_like(p) for p in params]
+        self.square = [torch.zeros_like(p) for p in params]
+
+    @torch.no_grad()
+    def step(self, scale: float = 1.0) -> None:
+        """One update with the step sizes times ``scale``; gradients cleared."""
+        (beta1, beta2), eps = (0.9, 0.999), 1e-8
+        self.steps += 1
+        live = [i for i, p in enumerate(self.params) if p.grad is not None]
+        params = [self.params[i] for i in live]
+        grads = [p.grad for p in params]
+        mean, square = [self.mean[i] for i in live], [self.square[i] for i in live]
+        torch._foreach_lerp_(mean, grads, 1 - beta1)
+        torch._foreach_mul_(square, beta2)
+        torch._foreach_addcmul_(square, grads, grads, 1 - beta2)
+        first, second = 1 - beta1**self.steps, 1 - beta2**self.steps
+        denominator = torch._foreach_sqrt(square)
+        torch._foreach_div_(denominator, second**0.5)
+        torch._foreach_add_(denominator, eps)
+        sizes = [-self.rates[i] * scale / first for i in live]
+        torch._foreach_addcdiv_(params, mean, denominator, sizes)
+        for p in params:
+            p.grad = None
+
+
 def refine_scene(
     vertices: Tensor,
     joints: Tensor,
@@ -458,25 +491,21 @@ def refine_scene(
             )
         return out
 
-    variables = [{"params": [move, shift, turn, grow]}]
+    variables, rates = [move, shift, turn, grow], [config.lr] * 4
     if reshape is not None:
-        variables.append({"params": [reshape], "lr": config.reshape_lr})
+        variables.append(reshape)
+        rates.append(config.reshape_lr)
     if not count and not objects_count:
         return Refined(move.detach(), objects, {})
-    optimiser = torch.optim.Adam(variables, lr=config.lr, fused=True)
-    schedule = torch.optim.lr_scheduler.LinearLR(  # fine last steps to settle
-        optimiser, 1.0, 0.1, total_iters=config.steps
-    )
+    optimiser = _Adam(variables, rates)
     before = None
     with torch.enable_grad():
-        for _ in range(config.steps):
-            optimiser.zero_grad(set_to_none=True)
+        for step in range(config.steps):
             values = terms()
             if before is None:  # the terms where the networks put everything
                 before = {k: float(v.detach()) for k, v in values.items()}
             torch.stack(list(values.values())).sum().backward()
-            optimiser.step()
-            schedule.step()
+            optimiser.step(1 - 0.9 * step / config.steps)  # fine last steps to settle
             if bend is not None:  # plain gradient steps, each at most bend_step
                 with torch.no_grad():
                     step = config.bend_lr * bend.grad
