@@ -74,6 +74,7 @@ def test_reconstruct_a_frame_and_export_it(reconstructor, frame, tmp_path, with_
         assert "estimated" in scene.meta["camera_pose"]
         assert scene.camera.K[0, 0] == pytest.approx(np.hypot(*image.shape[:2]))
     assert scene.meta["seconds"]["total"] > 0
+    assert scene.meta["networks"] == f"trunks on torch, {reconstructor.precision}"
     written = export_scene(scene, image, tmp_path, reconstructor.body)
     names = {p.name for p in written}
     assert names == {"scene.json", "scene.glb", "views.png", "overlay.png"}
