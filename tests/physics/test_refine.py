@@ -1,3 +1,4 @@
+import pytest
 import torch
 
 from humanscene.constants import CONTACT_SEGMENTS
@@ -219,6 +220,31 @@ def test_the_snap_chooses_the_support_whose_contact_sinks_the_least():
     )
     torch.testing.assert_close(least, torch.tensor([[0.0, 0, 0.028]]))
     torch.testing.assert_close(nearest, torch.tensor([[0.0, 0, -0.012]]))
+
+
+def test_the_snap_moves_a_foot_beside_a_cabinet_onto_the_floor_below():
+    """Soles 3 cm over the floor and 1 cm beside a cabinet's side: the snap
+    moves the body straight down by what lies below them (the floor, 3 cm),
+    not by the side's distance (1 cm, which would leave them floating)."""
+    from humanscene.physics.refine import RefineConfig, _snapped
+    from humanscene.physics.terms import scene_distance, segment_rows
+
+    cabinet = Box3D.from_yaw(torch.tensor([0.0, 0, 0.5]), torch.tensor([0.4, 0.4, 1.0]),
+                             torch.tensor(0.0))  # fmt: skip
+    side = torch.linspace(-0.05, 0.05, 3)
+    square = torch.stack(torch.meshgrid(side, side, indexing="xy"), -1).reshape(-1, 2)
+    soles = torch.cat(
+        [square + torch.tensor([0.26, 0.0]), torch.full((9, 1), 0.03)], -1
+    )
+    body = torch.cat([soles, soles + torch.tensor([0.0, 0, 1.0])])[None]
+    index = torch.arange(18)
+    segments = {name: index[:9] if "Leg" in name else index[9:]
+                for name in CONTACT_SEGMENTS}  # fmt: skip
+    touch = torch.tensor([["Leg" in name for name in CONTACT_SEGMENTS]])
+    assert float(scene_distance(body[0], cabinet[None]).min()) == pytest.approx(0.01)
+    config = RefineConfig(snap_depth=0.001)
+    move = _snapped(body, segment_rows(index, segments), touch, cabinet[None], config)
+    torch.testing.assert_close(move, torch.tensor([[0.0, 0, -0.031]]))
 
 
 def test_turning_the_joints_takes_an_arm_out_of_a_box(anny_body):

@@ -65,7 +65,7 @@ from humanscene.physics.terms import (
     raised_distances,
     robust_gap,
     sample_vertices,
-    scene_distance,
+    scene_drop,
     segment_rows,
     separating_moves,
 )
@@ -261,8 +261,8 @@ def _snapped(
     body's vertices inside anything (``snap_least_inside``; else the
     nearest); 0 for a person with none."""
     rows = rows[SUPPORTS]  # (G, S)
-    distance = scene_distance(body[:, rows.reshape(-1)], parts)  # (P, G * S)
-    gap = distance.view(len(body), *rows.shape).amin(-1) + config.snap_depth
+    drop = scene_drop(body[:, rows.reshape(-1)], parts)  # (P, G * S): straight down
+    gap = drop.view(len(body), *rows.shape).amin(-1) + config.snap_depth
     usable = touch[:, SUPPORTS] & (gap.abs() <= config.snap_reach)  # (P, G)
     if config.snap_least_inside:
         inside = _inside_counts(body, -gap, parts)  # (P, G)

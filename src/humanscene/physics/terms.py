@@ -18,7 +18,11 @@ from torch import Tensor
 from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.furniture import template_furniture
 from humanscene.geometry.boxes import CORNER_SIGNS, Box3D
-from humanscene.geometry.sdf import box_signed_distance, raised_box_signed_distance
+from humanscene.geometry.sdf import (
+    box_distance_below,
+    box_signed_distance,
+    raised_box_signed_distance,
+)
 
 
 @dataclass
@@ -113,6 +117,20 @@ def scene_distance(points: Tensor, parts: Box3D | None, floor_z: float = 0.0) ->
         to_parts = box_signed_distance(points.reshape(-1, 3), parts).amin(dim=-1)
         distance = torch.minimum(distance, to_parts.view(distance.shape))
     return distance
+
+
+def scene_drop(points: Tensor, parts: Box3D | None, floor_z: float = 0.0) -> Tensor:
+    """How far points (..., N, 3) move straight down to meet the parts (K,) or
+    the floor: (..., N); for a point inside one, its signed distance
+    (negative) as :func:`scene_distance` gives it. Where the nearest surface
+    is a side (a foot beside a cabinet), this is the floor's or a top's
+    distance below, not the side's."""
+    distance = scene_distance(points, parts, floor_z)
+    drop = points[..., 2] - floor_z
+    if parts is not None and len(parts):
+        below = box_distance_below(points.reshape(-1, 3), parts).amin(dim=-1)
+        drop = torch.minimum(drop, below.view(drop.shape))
+    return torch.where(distance < 0, distance, drop)
 
 
 def penetration(distance: Tensor, tolerance: float = 0.0) -> Tensor:
