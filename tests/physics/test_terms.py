@@ -123,3 +123,19 @@ def test_separating_moves_part_interpenetrating_boxes_sideways():
     parted = Box3D(boxes.center + moves, boxes.size, boxes.rotation)
     assert overlapping_pairs(parted)[0] == 0
     assert separating_moves(parted).abs().max() == 0
+
+
+def test_the_drop_is_what_lies_straight_below():
+    from humanscene.physics.terms import scene_drop
+
+    cabinet = Box3D.from_yaw(torch.tensor([0.0, 0, 0.5]), torch.ones(3),
+                             torch.tensor(0.0))[None]  # fmt: skip
+    points = torch.tensor([
+        [0.2, 0.0, 1.3],  # over its top: 30 cm
+        [0.51, 0.0, 0.2],  # 1 cm beside its side, 20 cm over the floor
+        [0.0, 0.0, 0.9],  # inside, 10 cm under the top
+        [2.0, 0.0, -0.05],  # sunk 5 cm into the floor
+    ])  # fmt: skip
+    expected = torch.tensor([0.3, 0.2, -0.1, -0.05])
+    torch.testing.assert_close(scene_drop(points, cabinet), expected)
+    torch.testing.assert_close(scene_drop(points[1:2], None), torch.tensor([0.2]))

@@ -256,8 +256,9 @@ def _snapped(
 ) -> Tensor:
     """(P, 3) vertical moves that put, of each person's supporting segments
     (soles, gluteus, back, thighs: not the hands) that the contact head
-    predicts touching, one ``snap_depth`` into its surface: among those
-    within ``snap_reach``, the one whose contact leaves the fewest of the
+    predicts touching, one ``snap_depth`` into the surface below it
+    (:func:`~humanscene.physics.terms.scene_drop`): among those within
+    ``snap_reach``, the one whose contact leaves the fewest of the
     body's vertices inside anything (``snap_least_inside``; else the
     nearest); 0 for a person with none."""
     rows = rows[SUPPORTS]  # (G, S)
