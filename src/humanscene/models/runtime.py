@@ -88,9 +88,10 @@ def auto_precision(
     """``"int8"`` where it is the faster and can run: on OpenVINO with NNCF
     installed, calibration frames given (``calibrated``) and an x86 CPU with
     int8 dot products (VNNI) but no AMX, where bf16 runs on vector units
-    (docs/results.md "int8": a shipped frame a sixth faster, the paper
-    configuration's a third); else ``"bf16"`` (with AMX, int8 gains a few
-    per cent for a half-minute calibration on the first launch)."""
+    (docs/results.md "A frame's time now, and the precision by CPU": a
+    shipped frame a sixth faster, the paper configuration's a third); else
+    ``"bf16"`` (with AMX, int8 gains a few per cent for a half-minute
+    calibration on the first launch, "int8")."""
     flags = cpu_flags() if flags is None else flags
     if (
         runtime == "openvino"
