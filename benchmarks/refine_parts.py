@@ -27,6 +27,7 @@ from humanscene.data.detections import Detections
 from humanscene.evaluate import dataset_frames
 from humanscene.infer import Reconstructor
 from humanscene.metrics.evaluator import Evaluator
+from humanscene.models.runtime import AUTO, PRECISIONS
 from humanscene.physics.refine import RefineConfig
 from humanscene.synth.calibration import calibration_frames
 
@@ -70,7 +71,7 @@ def main() -> None:
     parser.add_argument("--split", default="test")
     parser.add_argument("--limit", type=int)
     parser.add_argument(
-        "--precision", default="bf16", choices=["auto", "bf16", "32", "int8"],
+        "--precision", default="bf16", choices=[AUTO, *PRECISIONS],
         help="the networks' (default bf16, as docs/results.md's tables)",
     )  # fmt: skip
     parser.add_argument("variants", nargs="*", type=variant)

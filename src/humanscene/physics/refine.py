@@ -509,8 +509,8 @@ def refine_scene(
             optimiser.step(1 - 0.9 * step / config.steps)  # fine last steps to settle
             if bend is not None:  # plain gradient steps, each at most bend_step
                 with torch.no_grad():
-                    step = config.bend_lr * bend.grad
-                    bend -= step.clamp(-config.bend_step, config.bend_step)
+                    descent = config.bend_lr * bend.grad
+                    bend -= descent.clamp(-config.bend_step, config.bend_step)
                 bend.grad = None
     if before is None:  # no steps
         with torch.no_grad():
