@@ -279,13 +279,14 @@ class Reconstructor:
         return self._pose_finder
 
     def see_people(self, image: np.ndarray, people: list[Detection]) -> list:
-        """BlazePose in each person's box (:meth:`PoseFinder.in_box`): what
-        HumanNet reads and the consistency scores compare with; None for a
-        person it finds nothing in, or for all when it is unavailable."""
+        """BlazePose in each person's box (:meth:`PoseFinder.in_boxes`, the
+        people in parallel): what HumanNet reads and the consistency scores
+        compare with; None for a person it finds nothing in, or for all when
+        it is unavailable."""
         finder = self.pose_finder()
         if finder is None:
             return [None] * len(people)
-        return [finder.in_box(image, person.box2d) for person in people]
+        return finder.in_boxes(image, [person.box2d for person in people])
 
     def _silhouettes(self, vertices_world: Tensor, camera: Camera) -> Tensor:
         """(P, H, W) bool: each body drawn alone by ``camera``."""

@@ -56,3 +56,35 @@ def test_blazepose_in_a_box_gives_photo_coordinates(grace_hopper):
     assert 200 < nose[0] < 340 and 150 < nose[1] < 300
     assert found.mask.shape == image.shape[:2]
     assert 0.3 < found.mask.float().mean() < 0.8
+
+
+def test_blazepose_in_several_boxes_at_once_matches_one_at_a_time(grace_hopper):
+    """Two threads, each with its own graph, give each box what one graph
+    gives it alone (and nothing where there is nobody), in the boxes' order;
+    stderr is the process's own again after."""
+    pytest.importorskip("mediapipe")
+    import os
+
+    import torch
+
+    from humanscene.data.detect import PoseFinder
+
+    image = np.concatenate([grace_hopper, np.zeros_like(grace_hopper[:, :100])], 1)
+    boxes = [
+        torch.tensor([40.0, 60, 480, 600]),
+        torch.tensor([530.0, 0, 600, 100]),  # black: nobody
+        torch.tensor([80.0, 100, 440, 600]),
+    ]
+    stderr = os.fstat(2)
+    with PoseFinder(workers=2) as finder:
+        alone = [finder.in_box(image, box) for box in boxes]
+        together = finder.in_boxes(image, boxes)
+        assert len(finder._helpers) == 1
+    assert os.fstat(2).st_ino == stderr.st_ino
+    assert [a is None for a in alone] == [False, True, False]
+    for a, b in zip(alone, together, strict=True):
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert torch.equal(a.keypoints, b.keypoints)
+            assert torch.equal(a.world, b.world) and torch.equal(a.mask, b.mask)
+    assert not torch.equal(together[0].keypoints, together[2].keypoints)

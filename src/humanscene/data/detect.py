@@ -17,6 +17,8 @@ from __future__ import annotations
 import contextlib
 import functools
 import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import cv2
@@ -73,23 +75,45 @@ class PoseEstimate:
         return box if inside and (box[2:] > box[:2]).all() else None
 
 
+_SILENCING = threading.Lock()
+_silenced = [0, -1]  # how many callers are inside, the saved stderr
+
+
 @contextlib.contextmanager
 def _native_stderr_silenced():
     """Silence what mediapipe's native code writes to stderr (its TFLite and
-    absl start-up lines, and a harmless protobuf 6 message at import)."""
+    absl start-up lines, and a harmless protobuf 6 message at import); safe
+    from several threads at once (the first in redirects, the last out
+    restores)."""
+    with _SILENCING:
+        if _silenced[0] == 0:
+            try:
+                saved = os.dup(2)
+            except OSError:  # no stderr to silence
+                saved = -1
+            if saved >= 0:
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, 2)
+                os.close(devnull)
+            _silenced[1] = saved
+        _silenced[0] += 1
     try:
-        saved = os.dup(2)
-    except OSError:  # no stderr to silence
-        yield
-        return
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 2)
         yield
     finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-        os.close(devnull)
+        with _SILENCING:
+            _silenced[0] -= 1
+            if _silenced[0] == 0 and _silenced[1] >= 0:
+                os.dup2(_silenced[1], 2)
+                os.close(_silenced[1])
+                _silenced[1] = -1
+
+
+def usable_cpus() -> int:
+    """The CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 class PoseFinder:
@@ -98,9 +122,15 @@ class PoseFinder:
     Args:
         complexity: 0 (lite), 1 (full, in the wheel) or 2 (heavy); lite and
             heavy need their model files copied into mediapipe (see README).
+        workers: how many boxes :meth:`in_boxes` reads at once, each in its own
+            thread with its own graph (mediapipe's native code releases the
+            GIL; a graph takes one image at a time); None: one per usable CPU,
+            at most ``MAX_WORKERS``.
     """
 
-    def __init__(self, complexity: int = 1) -> None:
+    MAX_WORKERS = 4
+
+    def __init__(self, complexity: int = 1, workers: int | None = None) -> None:
         os.environ.setdefault("GLOG_minloglevel", "2")
         with _native_stderr_silenced():
             try:
@@ -112,8 +142,18 @@ class PoseFinder:
                 model_complexity=complexity,
                 enable_segmentation=True,
             )
+        self.complexity = complexity
+        self.workers = workers or min(usable_cpus(), self.MAX_WORKERS)
+        self._helpers: list[PoseFinder] = []  # the other threads' graphs
+        self._threads: ThreadPoolExecutor | None = None
 
     def close(self) -> None:
+        if self._threads is not None:
+            self._threads.shutdown()
+            self._threads = None
+        for helper in self._helpers:
+            helper.close()
+        self._helpers = []
         self._pose.close()
 
     def __enter__(self) -> PoseFinder:
@@ -189,6 +229,29 @@ class PoseFinder:
             mask = torch.from_numpy(back > 0)
         return PoseEstimate(keypoints.float(), found.world.float(), mask)
 
+    def in_boxes(self, image: np.ndarray, boxes) -> list[PoseEstimate | None]:
+        """:meth:`in_box` for each of ``boxes`` (4,), up to ``workers`` at a
+        time, each thread with its own graph (the same results: the graphs
+        keep nothing from one image to the next)."""
+        boxes = list(boxes)
+        count = min(len(boxes), self.workers)
+        if count <= 1:
+            return [self.in_box(image, box) for box in boxes]
+        while len(self._helpers) < count - 1:
+            self._helpers.append(PoseFinder(self.complexity, workers=1))
+        if self._threads is None:  # its threads start as they are needed
+            self._threads = ThreadPoolExecutor(self.workers, "blazepose")
+        finders = [self, *self._helpers[: count - 1]]
+
+        def share(k: int) -> list[PoseEstimate | None]:  # every count-th box
+            return [finders[k].in_box(image, box) for box in boxes[k::count]]
+
+        shares = list(self._threads.map(share, range(count)))
+        found: list[PoseEstimate | None] = [None] * len(boxes)
+        for k, estimates in enumerate(shares):
+            found[k::count] = estimates
+        return found
+
 
 def estimate_tensors(
     estimates: list[PoseEstimate | None], height: int, width: int
@@ -256,8 +319,8 @@ def find_in_photo(
     height, width = image.shape[:2]
     found = detections_from(_nanodet()(image), width, height)
     people: list[Detection] = []
-    for person in found.people:
-        estimate = finder.in_box(image, person.box2d)
+    estimates = finder.in_boxes(image, [person.box2d for person in found.people])
+    for person, estimate in zip(found.people, estimates, strict=True):
         refined = (
             None if estimate is None else detection_from_pose(estimate, width, height)
         )
