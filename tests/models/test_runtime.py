@@ -69,6 +69,18 @@ def test_the_converted_trunk_is_cached_and_a_damaged_entry_converted_again(
     assert (entry / "model.xml").read_text() != "not a model"
 
 
+def test_the_compiled_model_is_kept_and_a_damaged_one_compiled_again(cache, trunk):
+    """OpenVINO's model cache holds the compiled trunk; a damaged blob gives
+    way to a fresh compile, with the same features."""
+    crops = torch.randn(2, 3, 64, 64)
+    first = compile_trunk(trunk, (3, 64, 64), "32")(crops)
+    blobs = list((cache.parent / "openvino-compiled").glob("*.blob"))
+    assert len(blobs) == 1 and blobs[0].stat().st_size > 1000
+    blobs[0].write_bytes(b"not a compiled model")
+    again = compile_trunk(trunk, (3, 64, 64), "32")(crops)
+    assert torch.equal(first, again)
+
+
 def test_the_key_follows_the_weights_and_the_input(trunk):
     key = weights_key(trunk, (3, 64, 64), "1")
     assert key == weights_key(trunk, (3, 64, 64), "1")

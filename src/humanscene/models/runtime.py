@@ -39,6 +39,7 @@ import shutil
 import tempfile
 import warnings
 from collections.abc import Callable, Sequence
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -242,10 +243,8 @@ def ir_folder(module: nn.Module, input_shape: tuple[int, ...], precision: str) -
     import openvino as ov
 
     version, suffix = ov.__version__, ""
-    if precision == "int8":
-        import nncf
-
-        version, suffix = f"{version}|nncf {nncf.__version__}", "-int8"
+    if precision == "int8":  # the quantizer's version, without its import (1 s)
+        version, suffix = f"{version}|nncf {metadata.version('nncf')}", "-int8"
     key = weights_key(module, input_shape, version)
     return cache_dir() / "openvino" / f"{type(module).__name__}-{key}{suffix}"
 
@@ -271,11 +270,10 @@ def compile_trunk(
         "INFERENCE_NUM_THREADS": torch.get_num_threads(),
         "PERFORMANCE_HINT": "LATENCY",
     }
-    core = _core()
     path = folder / "model.xml"
     if path.is_file():
         try:
-            return CompiledForward(core.compile_model(str(path), "CPU", config))
+            return CompiledForward(_compiled(str(path), config))
         except RuntimeError:  # a damaged entry: make it again
             shutil.rmtree(folder, ignore_errors=True)
     model = converted(module, input_shape)
@@ -290,9 +288,22 @@ def compile_trunk(
             )
         model = quantized(model, batches)
     model = _saved_ir(model, folder)
-    return CompiledForward(core.compile_model(
-        str(model) if isinstance(model, Path) else model, "CPU", config
-    ))  # fmt: skip
+    return CompiledForward(
+        _compiled(str(model) if isinstance(model, Path) else model, config)
+    )
+
+
+def _compiled(model, config: dict):
+    """OpenVINO's compiled ``model`` (an IR's path, or a model), its compiled
+    form kept in the cache's ``openvino-compiled`` (OpenVINO's own model
+    cache: a launch reads it back in a quarter of the time; a damaged or
+    unwritable one is compiled afresh)."""
+    core = _core()
+    try:
+        cached = {**config, "CACHE_DIR": str(cache_dir() / "openvino-compiled")}
+        return core.compile_model(model, "CPU", cached)
+    except RuntimeError:
+        return core.compile_model(model, "CPU", config)
 
 
 def trunk_precision(module: nn.Module, precision: str) -> str:
