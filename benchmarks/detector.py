@@ -1,7 +1,10 @@
 """The photo detector's time per image: NanoDet-m alone (letterboxed to 416 px,
 run by the TF.js graph reader in torch) and the whole search of ``reconstruct``
 without a detections file (NanoDet, then BlazePose in each person's box), on
-matplotlib's Grace Hopper photo (512 x 600) and on a 640 x 480 blank frame.
+matplotlib's Grace Hopper photo (512 x 600) and on a 640 x 480 blank frame;
+then BlazePose in 2 and 4 boxes around her, one box at a time
+(``PoseFinder.in_box``) and in parallel (``PoseFinder.in_boxes``, one graph
+per thread).
 
     python benchmarks/detector.py [--repeats 10]
 """
@@ -54,6 +57,17 @@ def main() -> None:
                 lambda image=image: find_in_photo(image, finder=finder), args.repeats
             )
             print(f"find_in_photo  {name:22s} {median:7.1f} ms (spread {spread:.1f})")
+        image = photos["grace_hopper 512x600"]
+        around = [[40.0, 60, 480, 600], [80, 100, 440, 600], [20, 20, 500, 590],
+                  [60, 80, 460, 580]]  # fmt: skip
+        for count in (2, 4):
+            boxes = [torch.tensor(box) for box in around[:count]]
+            alone, _ = timed(
+                lambda: [finder.in_box(image, box) for box in boxes], args.repeats
+            )
+            together, _ = timed(lambda: finder.in_boxes(image, boxes), args.repeats)
+            print(f"BlazePose in {count} boxes: one at a time {alone:7.1f} ms, "
+                  f"{finder.workers} threads {together:7.1f} ms")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -3,8 +3,11 @@
     python benchmarks/startup.py [--repeats N]
 
 Each figure is the median over N fresh processes: ``humanscene --help``,
-``humanscene train`` with a missing argument (argparse's error), and
-``import humanscene.infer`` (with the modules it loads).
+``humanscene train`` with a missing argument (argparse's error),
+``import humanscene.infer`` (with the modules it loads), and
+``Reconstructor.from_checkpoint`` of the shipped networks after that import
+(their trunks' IR cached by an earlier launch), then how long the process
+takes to end.
 """
 
 from __future__ import annotations
@@ -20,6 +23,14 @@ INFER = (
     "print(time.perf_counter() - t, len(sys.modules), "
     "*(m for m in ('lightning', 'torch_geometric', 'humanscene.train', "
     "'humanscene.synth') if m in sys.modules))"
+)
+
+LOAD = (
+    "import time; from humanscene.infer import Reconstructor; "
+    "from humanscene.synth.calibration import calibration_frames; "
+    "t = time.perf_counter(); "
+    "Reconstructor.from_checkpoint(calibration=calibration_frames); "
+    "print(time.perf_counter() - t, time.time(), flush=True)"
 )
 
 
@@ -51,6 +62,17 @@ def main() -> None:
     heavy = ", ".join(runs[0][2:]) or "none of lightning, torch_geometric, train, synth"
     print(f"{'import humanscene.infer':36s} median {median:.3f} s, "
           f"{runs[0][1]} modules loaded; loads {heavy}")  # fmt: skip
+    subprocess.run([sys.executable, "-c", LOAD], capture_output=True, check=True)
+    loads, ends = [], []
+    for _ in range(args.repeats):
+        out = subprocess.run(
+            [sys.executable, "-c", LOAD], capture_output=True, text=True, check=True
+        ).stdout.split()
+        ends.append(time.time() - float(out[1]))
+        loads.append(float(out[0]))
+    print(f"{'Reconstructor.from_checkpoint':36s} median "
+          f"{statistics.median(loads):.3f} s; the process ends "
+          f"{statistics.median(ends):.3f} s after")  # fmt: skip
 
 
 if __name__ == "__main__":
