@@ -63,9 +63,12 @@ def main() -> None:
         for count in (2, 4):
             boxes = [torch.tensor(box) for box in around[:count]]
             alone, _ = timed(
-                lambda: [finder.in_box(image, box) for box in boxes], args.repeats
+                lambda boxes=boxes: [finder.in_box(image, box) for box in boxes],
+                args.repeats,
             )
-            together, _ = timed(lambda: finder.in_boxes(image, boxes), args.repeats)
+            together, _ = timed(
+                lambda boxes=boxes: finder.in_boxes(image, boxes), args.repeats
+            )
             print(f"BlazePose in {count} boxes: one at a time {alone:7.1f} ms, "
                   f"{finder.workers} threads {together:7.1f} ms")  # fmt: skip
 
