@@ -7,6 +7,7 @@ at once; each subcommand imports what it needs when it runs.
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import signal
 import sys
@@ -731,6 +732,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     finally:
         signal.signal(signal.SIGTERM, previous)
+        if argv is None:  # the program's own run (a caller passes its arguments)
+            gc.freeze()  # its exit then skips collecting torch's objects: ~1 s
 
 
 if __name__ == "__main__":

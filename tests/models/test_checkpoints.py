@@ -8,6 +8,7 @@ from humanscene.models.checkpoints import (
     load_layout_net,
     load_object_net,
     load_weights_into,
+    random_init_skipped,
     save_network,
 )
 from humanscene.models.object_net import build_object_net
@@ -31,6 +32,24 @@ def test_a_saved_network_loads_with_its_config_and_weights(tmp_path):
     assert loaded.config == config and not loaded.training
     for name, value in net.state_dict().items():
         assert torch.equal(loaded.state_dict()[name], value), name
+    # built without random initialisation, nothing is left as allocated
+    built = dict(net.named_buffers()) | dict(net.named_parameters())
+    for name, value in (
+        dict(loaded.named_buffers()) | dict(loaded.named_parameters())
+    ).items():
+        assert torch.equal(built[name], value), name
+
+
+def test_random_init_is_skipped_only_inside_and_restored_after():
+    before = torch.nn.init.kaiming_uniform_
+    weight = torch.zeros(3, 3)
+    with random_init_skipped():
+        torch.nn.init.normal_(weight)
+        torch.nn.init.kaiming_uniform_(weight)
+        assert torch.equal(weight, torch.zeros(3, 3))
+    assert torch.nn.init.kaiming_uniform_ is before
+    torch.nn.init.normal_(weight)
+    assert weight.abs().sum() > 0
 
 
 def test_wrong_files_name_the_file_and_the_network(tmp_path):

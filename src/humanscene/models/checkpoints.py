@@ -4,6 +4,7 @@ compact ``.safetensors`` format of :mod:`humanscene.weights`)."""
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 from collections.abc import Callable
@@ -49,13 +50,38 @@ def _network_file(path: Path) -> dict:
     )
 
 
+# torch.nn.init's random initialisations, which module constructors call
+RANDOM_INITS = ("uniform_", "normal_", "trunc_normal_", "kaiming_uniform_",
+                "kaiming_normal_", "xavier_uniform_", "xavier_normal_")  # fmt: skip
+
+
+@contextlib.contextmanager
+def random_init_skipped():
+    """Module constructors leave their weights as allocated (``torch.nn.init``'s
+    random initialisations do nothing), for a network whose every weight a
+    strict ``load_state_dict`` then replaces: 0.4 s of the shipped networks'
+    loading (transformers' ``no_init_weights`` does the same). Weights copied
+    from a package in a constructor (the trunks' ImageNet ones) still are."""
+    saved = {name: getattr(nn.init, name) for name in RANDOM_INITS}
+    try:
+        for name in RANDOM_INITS:
+            setattr(nn.init, name, lambda tensor, *args, **kwargs: tensor)
+        yield
+    finally:
+        for name, function in saved.items():
+            setattr(nn.init, name, function)
+
+
 def load_network(path: str | Path, config_cls, build: Callable, what: str):
     """A network saved by :func:`save_network` (or packed compactly):
-    ``build(config)`` makes it, then the weights are loaded. Errors name the file."""
+    ``build(config)`` makes it (without random initialisation:
+    :func:`random_init_skipped`), then the weights are loaded, strictly.
+    Errors name the file."""
     path = Path(path)
     data = _network_file(path)
     try:
-        net = build(saved_config(config_cls, json.loads(data["config"])))
+        with random_init_skipped():
+            net = build(saved_config(config_cls, json.loads(data["config"])))
         net.load_state_dict(data["state_dict"])
     except (
         KeyError,
