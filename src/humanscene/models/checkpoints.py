@@ -59,9 +59,10 @@ RANDOM_INITS = ("uniform_", "normal_", "trunc_normal_", "kaiming_uniform_",
 def random_init_skipped():
     """Module constructors leave their weights as allocated (``torch.nn.init``'s
     random initialisations do nothing), for a network whose every weight a
-    strict ``load_state_dict`` then replaces: 0.4 s of the shipped networks'
-    loading (transformers' ``no_init_weights`` does the same). Weights copied
-    from a package in a constructor (the trunks' ImageNet ones) still are."""
+    strict ``load_state_dict`` then replaces: a few tenths of a second of
+    the shipped networks' loading (transformers' ``no_init_weights`` does the
+    same). Weights copied from a package in a constructor (the trunks'
+    ImageNet ones) still are."""
     saved = {name: getattr(nn.init, name) for name in RANDOM_INITS}
     try:
         for name in RANDOM_INITS:
