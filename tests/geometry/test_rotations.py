@@ -48,3 +48,11 @@ def test_axis_rotations_are_right_handed():
 def test_yaw_of_inverts_rotation_z():
     yaw = torch.linspace(-3.1, 3.1, 13)
     assert torch.allclose(yaw_of(rotation_z(yaw)), yaw, atol=1e-6)
+
+
+def test_rotation_error_catches_reflections_and_stretches():
+    rotation = rotation_z(torch.tensor(0.4))
+    assert rotation_error(rotation) < 1e-6
+    reflected = rotation * torch.tensor([1.0, 1, -1])[:, None]  # orthonormal, det -1
+    assert abs(float(rotation_error(reflected)) - 2) < 1e-5
+    assert rotation_error(torch.stack([rotation, 1.1 * rotation])).tolist()[1] > 0.2

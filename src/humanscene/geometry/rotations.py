@@ -84,4 +84,6 @@ def rotation_error(rotation: Tensor) -> Tensor:
     """How far (..., 3, 3) matrices are from rotations: max of |R^T R - I|, |det-1|."""
     eye = torch.eye(3, dtype=rotation.dtype, device=rotation.device)
     orth = (rotation.transpose(-1, -2) @ rotation - eye).abs().amax(dim=(-1, -2))
-    return torch.maximum(orth, (torch.linalg.det(rotation) - 1).abs())
+    rows = rotation.unbind(-2)  # det as the rows' triple product (LAPACK's is slower)
+    det = (torch.linalg.cross(rows[0], rows[1]) * rows[2]).sum(-1)
+    return torch.maximum(orth, (det - 1).abs())
