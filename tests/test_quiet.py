@@ -32,3 +32,23 @@ def test_lightning_imported_after_quieting_stays_quiet():
     )
     chatter = run.stdout + run.stderr
     assert "Tip" not in chatter and "GPU available" not in chatter, chatter
+
+
+def test_native_stderr_is_silenced_inside_and_back_after_from_threads():
+    code = (
+        "import os, threading\n"
+        "from humanscene.quiet import native_stderr_silenced\n"
+        "def write():\n"
+        "    with native_stderr_silenced():\n"
+        "        os.write(2, b'native chatter')\n"
+        "threads = [threading.Thread(target=write) for _ in range(4)]\n"
+        "[t.start() for t in threads]; [t.join() for t in threads]\n"
+        "with native_stderr_silenced():\n"
+        "    with native_stderr_silenced():\n"
+        "        os.write(2, b'nested chatter')\n"
+        "os.write(2, b'ours after')\n"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    )
+    assert run.stderr == "ours after", run.stderr

@@ -15,9 +15,8 @@ anny's model data is built once per machine (:mod:`humanscene.body.anny_data`).
 
 from __future__ import annotations
 
+import contextlib
 import functools
-import os
-import sys
 from collections.abc import Sequence
 
 import torch
@@ -27,6 +26,7 @@ from humanscene.body.anny_data import anny_model
 from humanscene.body.base import BodyOutput, subtrees
 from humanscene.body.segments import load_segments
 from humanscene.constants import SMPL_JOINT_NAMES
+from humanscene.quiet import native_stderr_silenced
 
 # SMPL joint -> the anny bones its rotation drives; the first bone's head is
 # the joint's position.
@@ -72,20 +72,9 @@ def _quiet_warp() -> None:
     except ImportError:
         return
     warp.config.log_level = max(warp.config.log_level, warp.LOG_WARNING)
-    if torch.cuda.is_available():
+    cuda = torch.cuda.is_available()
+    with contextlib.nullcontext() if cuda else native_stderr_silenced():
         import anny.skinning.warp_skinning as skinning
-
-        _kernel_once(skinning)
-        return
-    sys.stderr.flush()
-    saved = os.dup(2)
-    try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 2)
-            import anny.skinning.warp_skinning as skinning
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
     _kernel_once(skinning)
 
 

@@ -14,10 +14,8 @@ synthetic person when a dataset is made, gets their keypoints).
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import os
-import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
@@ -31,6 +29,7 @@ from humanscene.data.detections import Detection, Detections
 from humanscene.data.nanodet import SCORE_THRESHOLD, NanoDet, detections_from
 from humanscene.errors import InputError
 from humanscene.geometry.iou import iou_2d
+from humanscene.quiet import native_stderr_silenced
 
 MASK_THRESHOLD = 0.5
 BOX_CROP_SCALE = 1.2  # square crop side over the person box's longer side
@@ -75,39 +74,6 @@ class PoseEstimate:
         return box if inside and (box[2:] > box[:2]).all() else None
 
 
-_SILENCING = threading.Lock()
-_silenced = [0, -1]  # how many callers are inside, the saved stderr
-
-
-@contextlib.contextmanager
-def _native_stderr_silenced():
-    """Silence what mediapipe's native code writes to stderr (its TFLite and
-    absl start-up lines, and a harmless protobuf 6 message at import); safe
-    from several threads at once (the first in redirects, the last out
-    restores)."""
-    with _SILENCING:
-        if _silenced[0] == 0:
-            try:
-                saved = os.dup(2)
-            except OSError:  # no stderr to silence
-                saved = -1
-            if saved >= 0:
-                devnull = os.open(os.devnull, os.O_WRONLY)
-                os.dup2(devnull, 2)
-                os.close(devnull)
-            _silenced[1] = saved
-        _silenced[0] += 1
-    try:
-        yield
-    finally:
-        with _SILENCING:
-            _silenced[0] -= 1
-            if _silenced[0] == 0 and _silenced[1] >= 0:
-                os.dup2(_silenced[1], 2)
-                os.close(_silenced[1])
-                _silenced[1] = -1
-
-
 def usable_cpus() -> int:
     """The CPUs this process may run on."""
     try:
@@ -132,7 +98,7 @@ class PoseFinder:
 
     def __init__(self, complexity: int = 1, workers: int | None = None) -> None:
         os.environ.setdefault("GLOG_minloglevel", "2")
-        with _native_stderr_silenced():
+        with native_stderr_silenced():
             try:
                 from mediapipe.python.solutions.pose import Pose
             except ImportError:
@@ -164,7 +130,7 @@ class PoseFinder:
 
     def __call__(self, image: np.ndarray) -> PoseEstimate | None:
         """The most prominent person in an (H, W, 3) uint8 RGB image, or None."""
-        with _native_stderr_silenced():  # its first calls log from threads
+        with native_stderr_silenced():  # its first calls log from threads
             result = self._pose.process(np.ascontiguousarray(image))
         if result.pose_landmarks is None:
             return None
