@@ -24,7 +24,8 @@ from torch.profiler import ProfilerActivity, profile, record_function
 import humanscene.infer as infer
 from humanscene.bench import bench_frame, reconstructor_for
 from humanscene.body import load_body_model
-from humanscene.models.runtime import AUTO, PRECISIONS, RUNTIMES
+from humanscene.compiled import RUNTIMES
+from humanscene.models.runtime import AUTO, PRECISIONS
 
 # functions the Reconstructor calls by their names in humanscene.infer
 FUNCTIONS = {

@@ -52,6 +52,45 @@ def test_a_folder_goes_frame_by_frame_and_resumes(frames, tiny_reconstructor, tm
     assert len((out / INDEX).read_text().splitlines()) == 2
 
 
+def test_a_full_disk_stops_the_run_and_indexes_only_whole_frames(
+    frames, tiny_reconstructor, tmp_path, monkeypatch
+):
+    """The files are written beside the next frame's reconstruction: an
+    OSError there comes out of the run, and the index lists only the frames
+    written before it; the run again writes the rest."""
+    from PIL import Image
+
+    import humanscene.sequence as sequence
+
+    samples, detections = frames
+    photos, boxes = tmp_path / "photos", tmp_path / "boxes"
+    photos.mkdir(), boxes.mkdir()
+    for k in range(4):
+        Image.fromarray(samples[k % 2].image.numpy()).save(photos / f"p{k}.png")
+        write_detections(detections[k % 2], boxes / f"p{k}.json")
+    export, calls = sequence.export_scene, []
+
+    def full_at_the_second(scene, image, out, **kwargs):
+        calls.append(out.name)
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device", str(out / "scene.glb"))
+        return export(scene, image, out, **kwargs)
+
+    monkeypatch.setattr(sequence, "export_scene", full_at_the_second)
+    out, camera = tmp_path / "out", samples[0].scene.camera
+    with pytest.raises(OSError, match="No space left"):
+        reconstruct_sequence(tiny_reconstructor, photos, out, str(boxes), camera)
+    index = [json.loads(line) for line in (out / INDEX).read_text().splitlines()]
+    assert [e["name"] for e in index] == ["p0"]
+    assert calls[:2] == ["frame_00000", "frame_00001"]
+    assert not (out / "frame_00001" / "scene.json").exists()
+    monkeypatch.setattr(sequence, "export_scene", export)
+    again = reconstruct_sequence(tiny_reconstructor, photos, out, str(boxes), camera)
+    assert again == {"frames": 4, "written": 3, "skipped": 1, "failed": 0}
+    names = [json.loads(x)["name"] for x in (out / INDEX).read_text().splitlines()]
+    assert names == ["p0", "p1", "p2", "p3"]
+
+
 def test_a_video_gives_a_scene_per_frame(frames, tiny_reconstructor, tmp_path):
     import cv2
 

@@ -13,7 +13,7 @@ import trimesh
 from PIL import Image
 
 from humanscene.files import write_all_atomic
-from humanscene.render import Renderer, View
+from humanscene.render import View
 from humanscene.render.views import mesh_names, overlay, scene_meshes, top_side_views
 from humanscene.scene import Scene
 
@@ -22,10 +22,14 @@ FLOOR_COLOR = (0.75, 0.73, 0.70)
 WALL_COLOR = (0.88, 0.87, 0.85)
 
 
+PNG_LEVEL = 1  # zlib's fastest, as OpenCV writes PNGs: a third of level 6's time
+
+
 def png_bytes(image: np.ndarray) -> bytes:
-    """An image (H, W, 3) uint8 as PNG bytes."""
+    """An image (H, W, 3) uint8 as PNG bytes (``PNG_LEVEL``: a photo-sized
+    overlay about 15% larger than at zlib's default)."""
     buffer = io.BytesIO()
-    Image.fromarray(image).save(buffer, format="PNG")
+    Image.fromarray(image).save(buffer, format="PNG", compress_level=PNG_LEVEL)
     return buffer.getvalue()
 
 
@@ -81,23 +85,28 @@ def glb_bytes(meshes, names: list[str] | None = None, layout=None) -> bytes:
 
 
 def export_scene(
-    scene: Scene, image: np.ndarray | None, out: str | Path, body=None
+    scene: Scene,
+    image: np.ndarray | None,
+    out: str | Path,
+    body=None,
+    meshes: list | None = None,
 ) -> list[Path]:
     """Write scene.json, scene.glb, views.png and (with the image) overlay.png.
+
+    Args:
+        meshes: the scene's :func:`scene_meshes` where the caller made them
+            (``body`` is then not used).
 
     Returns:
         The written paths.
     """
     out = Path(out)
-    meshes = scene_meshes(scene, body)
+    meshes = scene_meshes(scene, body) if meshes is None else meshes
     files = {
         "scene.glb": glb_bytes(meshes, mesh_names(scene), scene.layout),
         "views.png": png_bytes(top_side_views(scene, meshes)),
     }
     if image is not None:
         view = View.from_camera(scene.camera)
-        renderer = Renderer(scene.camera.width, scene.camera.height)
-        files["overlay.png"] = png_bytes(
-            overlay(image, meshes, view, renderer=renderer)
-        )
+        files["overlay.png"] = png_bytes(overlay(image, meshes, view))
     return write_all_atomic(out, {"scene.json": scene.to_json(indent=1), **files})

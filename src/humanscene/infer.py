@@ -35,6 +35,7 @@ from torch import Tensor
 
 from humanscene.body import BodyModel
 from humanscene.body.derivatives import shape_derivatives
+from humanscene.compiled import default_runtime
 from humanscene.constants import BLAZEPOSE_LANDMARKS as LANDMARKS
 from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.data.crops import box_masks, image_tensor, occlusion_masks
@@ -70,7 +71,6 @@ from humanscene.models.runtime import (
     AUTO,
     PRECISIONS,
     auto_precision,
-    default_runtime,
     use_bf16_linears,
     use_runtime,
 )
@@ -78,7 +78,7 @@ from humanscene.physics.articulation import Articulation, turned_pose
 from humanscene.physics.keypoint_fit import fit_to_keypoints
 from humanscene.physics.refine import RefineConfig, refine_config, refine_scene
 from humanscene.physics.terms import PartLayout
-from humanscene.render.renderer import Renderer, RenderMesh, View
+from humanscene.render.renderer import RenderMesh, View, shared_renderer
 from humanscene.scene import Camera, Human, Scene, SceneObject, check_intrinsics
 from humanscene.weights import LAYOUT_WEIGHTS
 
@@ -231,7 +231,6 @@ class Reconstructor:
         if self.layout_net is not None:
             trunks += self.layout_net.trunk_inputs()
         self._pose_finder = None
-        self._renderer = None
         self._articulations: dict[tuple[str, ...], Articulation] = {}
         samples = None
         modules = [m for m, _ in trunks]
@@ -290,21 +289,14 @@ class Reconstructor:
 
     def _silhouettes(self, vertices_world: Tensor, camera: Camera) -> Tensor:
         """(P, H, W) bool: each body drawn alone by ``camera``."""
-        size = (camera.width, camera.height)
-        if (
-            self._renderer is None
-            or (self._renderer.width, self._renderer.height) != size
-        ):
-            self._renderer = Renderer(*size)
+        renderer = shared_renderer(camera.width, camera.height)
         faces = self.body.faces.numpy()
         meshes = [
             RenderMesh(v.double().numpy(), faces, instance=p)
             for p, v in enumerate(vertices_world)
         ]
         view = View.from_camera(camera)
-        return torch.from_numpy(
-            self._renderer.silhouettes(meshes, view, range(len(meshes)))
-        )
+        return torch.from_numpy(renderer.silhouettes(meshes, view, range(len(meshes))))
 
     @torch.no_grad()
     def __call__(

@@ -11,9 +11,12 @@ with its error and the run goes on; a run again tries it again.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import queue
 import sys
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -26,6 +29,7 @@ from humanscene.data.images import read_rgb
 from humanscene.errors import InputError
 from humanscene.export import export_scene
 from humanscene.infer import Reconstructor
+from humanscene.render import release_gl_context, scene_meshes
 from humanscene.scene import Camera, Scene
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".webp", ".tif", ".tiff")
@@ -103,8 +107,9 @@ def reconstruct_frame(
         given = Detections.load(detections, width, height)
     if not given.people:
         seen, found = find_in_photo(
-            image, detections is None, reconstructor.pose_finder()
-        )
+            image, detections is None, reconstructor.pose_finder(),
+            reconstructor.runtime,
+        )  # fmt: skip
         given.people = seen.people
         if detections is None:
             given.objects = seen.objects
@@ -159,6 +164,73 @@ def _append(index: Path, entry: dict) -> None:
         os.fsync(f.fileno())
 
 
+class _Exporter:
+    """Writes each frame's files (:func:`export_scene`: drawing, PNG and glTF
+    encoding) and then its index line, in the frames' order, on a thread of
+    its own while the next frame is reconstructed; at most one frame waits.
+    It draws with its own OpenGL context; the meshes are made by the caller
+    (the body model stays in one thread). An error other than a frame's
+    InputError stops it and is raised in the caller's next call."""
+
+    def __init__(self, out: Path, bar) -> None:
+        self.out, self.bar = out, bar
+        self.jobs: queue.Queue = queue.Queue(maxsize=1)
+        self.written = self.failed = 0
+        self.failure: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, name="export", daemon=True)
+        self.thread.start()
+
+    def put(self, entry: dict, scene=None, image=None, meshes=None) -> None:
+        """A frame's index entry, with its scene to export (none: its entry,
+        an error, is written as it is)."""
+        self._raise()
+        self.jobs.put((entry, scene, image, meshes))
+
+    def close(self, abandon: bool = False) -> None:
+        """Wait for the frames given (``abandon``: only the one being written;
+        the waiting one is left to the next run), then raise its error if
+        one stopped it."""
+        if abandon:
+            with contextlib.suppress(queue.Empty):
+                self.jobs.get_nowait()
+        self.jobs.put(None)
+        self.thread.join()
+        self._raise()
+
+    def _raise(self) -> None:
+        if self.failure is not None:
+            failure, self.failure = self.failure, None
+            raise failure
+
+    def _run(self) -> None:
+        try:
+            while (job := self.jobs.get()) is not None:
+                if self.failure is None:
+                    self._write(*job)
+        finally:
+            release_gl_context()
+
+    def _write(self, entry: dict, scene, image, meshes) -> None:
+        try:
+            if scene is not None:
+                try:
+                    export_scene(
+                        scene, image, self.out / entry["folder"], meshes=meshes
+                    )
+                except InputError as error:
+                    entry = {k: entry[k] for k in ("frame", "name", "folder")}
+                    entry["error"] = str(error)
+                    self.bar.write(
+                        f"frame {entry['frame']} ({entry['name']}): {error}",
+                        file=sys.stderr,
+                    )
+            self.failed += "error" in entry
+            self.written += "error" not in entry
+            _append(self.out / INDEX, entry)
+        except BaseException as error:  # a full disk: the caller raises it
+            self.failure = error
+
+
 def reconstruct_sequence(
     reconstructor: Reconstructor,
     source: str | os.PathLike,
@@ -169,7 +241,9 @@ def reconstruct_sequence(
     progress: bool | None = None,
 ) -> dict:
     """Every frame of a folder or video into ``out``; returns counts
-    (``frames``, ``written``, ``skipped`` (done before), ``failed``)."""
+    (``frames``, ``written``, ``skipped`` (done before), ``failed``). A
+    frame's files are written (:class:`_Exporter`) while the next one is
+    reconstructed."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     done = done_frames(out)
@@ -178,32 +252,40 @@ def reconstruct_sequence(
         frames, total=count or None, unit="frame",
         disable=not sys.stderr.isatty() if progress is None else not progress,
     )  # fmt: skip
-    seen = written = failed = skipped = 0
-    for index, (name, image) in enumerate(bar):
-        seen += 1
-        if index in done:
-            skipped += 1
-            continue
-        folder = f"frame_{index:05d}"
-        entry = {"frame": index, "name": name, "folder": folder}
-        try:
-            if isinstance(image, InputError):
-                raise image
-            scene = reconstruct_frame(
-                reconstructor, image, name, frame_detections(detections, name),
-                camera, intrinsics,
-            )  # fmt: skip
-            export_scene(scene, image, out / folder, reconstructor.body)
-        except InputError as error:
-            failed += 1
-            entry["error"] = str(error)
-            bar.write(f"frame {index} ({name}): {error}", file=sys.stderr)
-        else:
-            written += 1
+    seen = skipped = 0
+    exporter = _Exporter(out, bar)
+    try:
+        for index, (name, image) in enumerate(bar):
+            seen += 1
+            if index in done:
+                skipped += 1
+                continue
+            folder = f"frame_{index:05d}"
+            entry = {"frame": index, "name": name, "folder": folder}
+            try:
+                if isinstance(image, InputError):
+                    raise image
+                scene = reconstruct_frame(
+                    reconstructor, image, name, frame_detections(detections, name),
+                    camera, intrinsics,
+                )  # fmt: skip
+            except InputError as error:
+                entry["error"] = str(error)
+                bar.write(f"frame {index} ({name}): {error}", file=sys.stderr)
+                exporter.put(entry)
+                continue
             entry.update(
                 people=len(scene.humans), objects=len(scene.objects),
                 consistency=scene.meta.get("consistency", []),
                 seconds=scene.meta["seconds"]["total"],
             )  # fmt: skip
-        _append(out / INDEX, entry)
-    return {"frames": seen, "written": written, "skipped": skipped, "failed": failed}
+            meshes = scene_meshes(scene, reconstructor.body)
+            exporter.put(entry, scene, image, meshes)
+    except BaseException:
+        exporter.close(abandon=True)
+        raise
+    exporter.close()
+    return {
+        "frames": seen, "written": exporter.written, "skipped": skipped,
+        "failed": exporter.failed,
+    }  # fmt: skip

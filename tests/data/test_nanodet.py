@@ -19,7 +19,7 @@ HER = [10, 24, 512, 600]  # her visible body in matplotlib's portrait, by eye
 
 @pytest.fixture(scope="module")
 def nanodet():
-    return NanoDet()
+    return NanoDet(runtime="torch")
 
 
 def test_decodes_the_box_distribution_of_a_cell():
@@ -70,3 +70,26 @@ def test_a_missing_model_says_how_to_install(tmp_path, monkeypatch):
     monkeypatch.setenv("HUMANSCENE_NANODET", str(tmp_path))
     with pytest.raises(InputError, match="`make install` copies it"):
         NanoDet()
+
+
+def test_the_compiled_graph_finds_what_the_eager_one_does(
+    nanodet, grace_hopper, tmp_path, monkeypatch
+):
+    """On OpenVINO (float32) the same detections, boxes to a thousandth of a
+    pixel; the IR is cached, and a graph compiled for 416 x 416 refuses
+    another size."""
+    pytest.importorskip("openvino")
+    monkeypatch.setenv("HUMANSCENE_CACHE", str(tmp_path))
+    compiled = NanoDet(runtime="openvino")
+    assert compiled.runtime == "openvino"
+    (entry,) = (tmp_path / "openvino").glob("NanoDet-*")
+    assert (entry / "model.xml").is_file()
+    for image in (grace_hopper, grace_hopper[::2, ::3].copy()):
+        eager, fast = nanodet(image), compiled(image)
+        assert [f.coco_class for f in fast] == [f.coco_class for f in eager]
+        assert len(fast) >= 1
+        for a, b in zip(fast, eager, strict=True):
+            assert torch.allclose(a.box, b.box, atol=1e-3)
+            assert a.score == pytest.approx(b.score, abs=1e-5)
+    with pytest.raises(ValueError, match="compiled for"):
+        compiled.graph({"input_1": torch.zeros(1, 3, 320, 320)})

@@ -1,6 +1,8 @@
 import pytest
 import torch
 
+from humanscene import compiled
+from humanscene.compiled import default_runtime
 from humanscene.errors import InputError
 from humanscene.models import runtime
 from humanscene.models.backbones import ResNetTrunk
@@ -11,7 +13,6 @@ from humanscene.models.runtime import (
     check_runtime,
     compile_trunk,
     cpu_flags,
-    default_runtime,
     trunk_precision,
     use_bf16_linears,
     use_runtime,
@@ -55,9 +56,9 @@ def test_the_converted_trunk_is_cached_and_a_damaged_entry_converted_again(
     (entry,) = [p for p in cache.iterdir() if not p.name.startswith(".")]
     assert (entry / "model.xml").is_file() and (entry / "model.bin").is_file()
     converted = []
-    convert = runtime._saved_ir
+    convert = compiled.saved_ir
     monkeypatch.setattr(
-        runtime, "_saved_ir", lambda *a: converted.append(1) or convert(*a)
+        compiled, "saved_ir", lambda *a: converted.append(1) or convert(*a)
     )
     compile_trunk(trunk, (3, 64, 64), "32")
     assert converted == []  # read from the cache
@@ -113,7 +114,7 @@ def test_runtime_names_and_the_default(monkeypatch):
         default_runtime()
     monkeypatch.delenv("HUMANSCENE_RUNTIME")
     assert default_runtime() == "openvino"  # installed here
-    monkeypatch.setattr(runtime.importlib.util, "find_spec", lambda name: None)
+    monkeypatch.setattr(compiled.importlib.util, "find_spec", lambda name: None)
     assert default_runtime() == "torch"
     with pytest.raises(InputError, match="pip install openvino"):
         check_runtime("openvino")
@@ -206,7 +207,7 @@ def test_a_read_only_cache_converts_in_memory(cache, trunk, monkeypatch):
     def refuse(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(runtime.tempfile, "mkdtemp", refuse)
+    monkeypatch.setattr(compiled.tempfile, "mkdtemp", refuse)
     crops = torch.randn(2, 3, 64, 64)
     out = compile_trunk(trunk, (3, 64, 64), "32")(crops)
     with torch.no_grad():

@@ -110,3 +110,34 @@ def test_orthographic_top_view(renderer):
 def test_view_size_must_match(renderer):
     with pytest.raises(ValueError, match="renderer 192x128"):
         renderer.render([], View.from_camera(Camera(K, 100, 100)))
+
+
+def test_a_thread_keeps_renderers_of_its_last_sizes_and_draws_in_its_own_context():
+    """``shared_renderer`` gives the same renderer for a size, releases the
+    oldest beyond ``RENDERERS_KEPT`` sizes, and a second thread draws the
+    same picture in a context of its own."""
+    import threading
+
+    from humanscene.render import release_gl_context, shared_renderer
+    from humanscene.render.renderer import RENDERERS_KEPT, gl_context
+
+    first = shared_renderer(192, 128)
+    assert shared_renderer(192, 128) is first
+    for k in range(RENDERERS_KEPT):
+        shared_renderer(32 + k, 32)
+    assert shared_renderer(192, 128) is not first  # released, made again
+    mesh = box_mesh([0.1, -0.05, 2.0], [0.4, 0.3, 0.2], 0)
+    here = shared_renderer(192, 128).render([mesh], View.from_camera(CAMERA))
+    there = {}
+
+    def draw():
+        there["context"] = gl_context()
+        out = shared_renderer(192, 128).render([mesh], View.from_camera(CAMERA))
+        there["color"] = out.color
+        release_gl_context()
+
+    thread = threading.Thread(target=draw)
+    thread.start()
+    thread.join()
+    assert there["context"] is not gl_context()
+    assert np.array_equal(there["color"], here.color)

@@ -262,13 +262,17 @@ def detect_person(
 
 
 @functools.cache
-def _nanodet() -> NanoDet:
-    """NanoDet, its graph read once per process."""
-    return NanoDet()
+def _nanodet(runtime: str | None) -> NanoDet:
+    """NanoDet on ``runtime`` (None: the default), its graph read once per
+    process."""
+    return NanoDet(runtime=runtime)
 
 
 def find_in_photo(
-    image: np.ndarray, furniture: bool = True, finder: PoseFinder | None = None
+    image: np.ndarray,
+    furniture: bool = True,
+    finder: PoseFinder | None = None,
+    runtime: str | None = None,
 ) -> tuple[Detections, str]:
     """Every person (and, with ``furniture``, every chair, sofa, table and bed)
     in an (H, W, 3) uint8 RGB photo, and a line saying what was found.
@@ -277,13 +281,14 @@ def find_in_photo(
     person's box of the whole body (as synthetic people's boxes are) and their
     keypoints; a person it finds nothing in keeps NanoDet's box. People whose
     boxes then overlap by IoU > ``SAME_PERSON_IOU`` are one. When NanoDet finds
-    nobody, BlazePose's most prominent person is taken.
+    nobody, BlazePose's most prominent person is taken. NanoDet runs on
+    ``runtime`` (:class:`~humanscene.data.nanodet.NanoDet`).
     """
     if finder is None:
         with PoseFinder() as own:
-            return find_in_photo(image, furniture, own)
+            return find_in_photo(image, furniture, own, runtime)
     height, width = image.shape[:2]
-    found = detections_from(_nanodet()(image), width, height)
+    found = detections_from(_nanodet(runtime)(image), width, height)
     people: list[Detection] = []
     estimates = finder.in_boxes(image, [person.box2d for person in found.people])
     for person, estimate in zip(found.people, estimates, strict=True):

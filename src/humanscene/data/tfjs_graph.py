@@ -7,12 +7,21 @@ or on constants stored in the shards (float32, int32, or float16-quantized).
 :class:`TfjsGraph` evaluates the ops the detectors use with torch; any other
 op is refused when the graph is read. Hand-written because no maintained
 reader exists without TensorFlow (tfjs-graph-converter needs it installed).
+
+:class:`CompiledGraph` runs a graph on OpenVINO instead, for inputs of fixed
+shapes: traced once through :class:`TfjsGraph`'s ops (each constant of the
+graph becomes the IR's), its IR cached under a key of the graph, its weights,
+the shapes and OpenVINO's version (:mod:`humanscene.compiled`), and compiled
+in float32: the same outputs to a few millionths, in half the time of the
+eager ops on the photo detector (docs/results.md "The photo detector").
 """
 
 from __future__ import annotations
 
 import base64
+import hashlib
 import json
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +29,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from humanscene.compiled import compiled_ir, converted, ir_cache
 from humanscene.errors import InputError
 
 DTYPES = {"float32": np.float32, "int32": np.int32, "bool": np.bool_}
@@ -64,6 +74,59 @@ class TfjsGraph:
             args = [value(r) for r in node.get("input", []) if not r.startswith("^")]
             values[node["name"]] = OPS[node["op"]](node.get("attr", {}), *args)
         return {name: value(name) for name in self.outputs}
+
+
+class _Traced(torch.nn.Module):
+    """A graph as a module of its inputs (in ``names``' order) giving its
+    outputs in order: what OpenVINO's converter traces."""
+
+    def __init__(self, graph: TfjsGraph, names: list[str]) -> None:
+        super().__init__()
+        self.graph, self.names = graph, names
+
+    def forward(self, *inputs: Tensor) -> tuple[Tensor, ...]:
+        out = self.graph(dict(zip(self.names, inputs, strict=True)))
+        return tuple(out[name] for name in self.graph.outputs)
+
+
+class CompiledGraph:
+    """A :class:`TfjsGraph` compiled by OpenVINO (float32, on the CPU) for
+    inputs shaped as ``example``'s, called like it; its IR is cached as
+    ``name-KEY`` (see the module doc)."""
+
+    def __init__(self, graph: TfjsGraph, example: dict[str, Tensor], name: str) -> None:
+        self.names, self.outputs = list(example), graph.outputs
+        self.shapes = {k: tuple(v.shape) for k, v in example.items()}
+        digest = hashlib.sha256(json.dumps([graph.nodes, self.shapes]).encode())
+        digest.update(metadata.version("openvino").encode())
+        for key in sorted(graph.weights):
+            digest.update(key.encode())
+            digest.update(graph.weights[key].numpy().tobytes())
+        folder = ir_cache() / f"{name}-{digest.hexdigest()[:24]}"
+        traced = _Traced(graph, self.names)
+        config = {
+            "INFERENCE_PRECISION_HINT": "f32",
+            "INFERENCE_NUM_THREADS": torch.get_num_threads(),
+            "PERFORMANCE_HINT": "LATENCY",
+        }
+        model = compiled_ir(
+            folder, lambda: converted(traced, tuple(example.values())), config
+        )
+        self.request = model.create_infer_request()
+
+    def __call__(self, feeds: dict[str, Tensor]) -> dict[str, Tensor]:
+        for name in self.names:
+            if tuple(feeds[name].shape) != self.shapes[name]:
+                raise ValueError(
+                    f"{name}: compiled for {self.shapes[name]}, given "
+                    f"{tuple(feeds[name].shape)}"
+                )
+        inputs = [np.ascontiguousarray(feeds[n].float().numpy()) for n in self.names]
+        self.request.infer(inputs, share_inputs=True)
+        return {
+            name: torch.from_numpy(self.request.get_output_tensor(i).data.copy())
+            for i, name in enumerate(self.outputs)
+        }
 
 
 def read_weights(folder: Path, manifest: list) -> dict[str, Tensor]:

@@ -34,9 +34,6 @@ import hashlib
 import importlib.util
 import io
 import logging
-import os
-import shutil
-import tempfile
 import warnings
 from collections.abc import Callable, Sequence
 from importlib import metadata
@@ -46,26 +43,16 @@ import numpy as np
 import torch
 from torch import nn
 
-from humanscene.cache import cache_dir
+from humanscene.compiled import check_runtime_name, compiled_ir, ir_cache
+from humanscene.compiled import converted as converted_module
 from humanscene.errors import InputError
 
-RUNTIMES = ("torch", "openvino")
 PRECISIONS = ("bf16", "32", "int8")
 AUTO = "auto"  # int8 or bf16 by the CPU: :func:`auto_precision`
 # the CPU flags (/proc/cpuinfo) of int8 dot products and of AMX's bf16 tiles
 INT8_DOT_FLAGS = ("avx512_vnni", "avx_vnni")
 AMX_FLAG = "amx_bf16"
 PRECISION_HINTS = {"bf16": "bf16", "32": "f32", "int8": "f32"}
-RUNTIME_ENV = "HUMANSCENE_RUNTIME"
-TELEMETRY_ENV = "OPENVINO_TELEMETRY_OPTOUT"
-
-
-def default_runtime() -> str:
-    """``$HUMANSCENE_RUNTIME`` if set, else ``"openvino"`` where it is
-    installed, else ``"torch"``."""
-    if os.environ.get(RUNTIME_ENV):
-        return check_runtime(os.environ[RUNTIME_ENV])
-    return "openvino" if importlib.util.find_spec("openvino") else "torch"
 
 
 def cpu_flags(cpuinfo: str | None = None) -> set[str]:
@@ -108,15 +95,9 @@ def auto_precision(
 def check_runtime(runtime: str, precision: str = "bf16") -> str:
     """``runtime`` if it is known and installed and runs ``precision``, else
     an InputError naming the fix."""
-    if runtime not in RUNTIMES:
-        raise InputError(f"runtime must be one of {RUNTIMES}; got {runtime!r}")
+    check_runtime_name(runtime)
     if precision not in PRECISIONS:
         raise InputError(f"precision must be one of {PRECISIONS}; got {precision!r}")
-    if runtime == "openvino" and importlib.util.find_spec("openvino") is None:
-        raise InputError(
-            "runtime 'openvino' needs the openvino package: pip install "
-            "openvino (or use --runtime torch)"
-        )
     if precision == "int8":
         if runtime != "openvino":
             raise InputError("precision 'int8' runs on --runtime openvino only")
@@ -157,33 +138,12 @@ class CompiledForward:
         return torch.from_numpy(self.request.get_output_tensor(0).data.copy())
 
 
-_CORE = []
-
-
-def _core():
-    """One OpenVINO Core for the process, never released. Its CPU plugin, on
-    CPUs with AMX, gives the thread that loads it an alternate signal stack;
-    released from another thread (a garbage collection), it unmapped that
-    stack but left it the main thread's, and the next signal (Ctrl-C,
-    SIGTERM) crashed the process."""
-    if not _CORE:
-        import openvino as ov
-
-        _CORE.append(ov.Core())
-    return _CORE[0]
-
-
 def converted(module: nn.Module, input_shape: tuple[int, ...]):
     """The trunk as an OpenVINO model of a dynamic batch."""
-    os.environ.setdefault(TELEMETRY_ENV, "1")  # the converter reports nothing
     import openvino as ov
 
-    example = torch.zeros(1, *input_shape)
     shape = ov.PartialShape([-1, *input_shape])
-    with torch.no_grad(), warnings.catch_warnings():
-        # it traces with torch.jit.trace, which torch calls deprecated
-        warnings.filterwarnings("ignore", r"`torch\.jit\.trace", FutureWarning)
-        return ov.convert_model(module, example_input=example, input=[shape])
+    return converted_module(module, torch.zeros(1, *input_shape), [shape])
 
 
 def quantized(model, samples: list[np.ndarray]):
@@ -215,28 +175,6 @@ def quiet_nncf():
         logger.setLevel(level)
 
 
-def _saved_ir(model, folder: Path):
-    """``model`` saved as OpenVINO's IR in ``folder/model.xml`` (written to a
-    temporary folder first, so a crash leaves no half IR); the path, or the
-    in-memory model where the cache cannot be written."""
-    import openvino as ov
-
-    staging = None
-    try:
-        folder.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(dir=folder.parent, prefix=".partial-"))
-        ov.save_model(model, staging / "model.xml", compress_to_fp16=False)
-        os.replace(staging, folder)
-        staging = None
-    except (OSError, RuntimeError):  # read-only, full, or another process won
-        pass
-    finally:  # also on Ctrl-C
-        if staging is not None:
-            shutil.rmtree(staging, ignore_errors=True)
-    path = folder / "model.xml"
-    return path if path.is_file() else model
-
-
 def ir_folder(module: nn.Module, input_shape: tuple[int, ...], precision: str) -> Path:
     """Where a trunk's IR is cached: a key of its weights, its input, the
     converter's version (and the quantizer's, for ``"int8"``)."""
@@ -246,7 +184,7 @@ def ir_folder(module: nn.Module, input_shape: tuple[int, ...], precision: str) -
     if precision == "int8":  # the quantizer's version, without its import (1 s)
         version, suffix = f"{version}|nncf {metadata.version('nncf')}", "-int8"
     key = weights_key(module, input_shape, version)
-    return cache_dir() / "openvino" / f"{type(module).__name__}-{key}{suffix}"
+    return ir_cache() / f"{type(module).__name__}-{key}{suffix}"
 
 
 Samples = Callable[[nn.Module], list[np.ndarray]]
@@ -270,14 +208,11 @@ def compile_trunk(
         "INFERENCE_NUM_THREADS": torch.get_num_threads(),
         "PERFORMANCE_HINT": "LATENCY",
     }
-    path = folder / "model.xml"
-    if path.is_file():
-        try:
-            return CompiledForward(_compiled(str(path), config))
-        except RuntimeError:  # a damaged entry: make it again
-            shutil.rmtree(folder, ignore_errors=True)
-    model = converted(module, input_shape)
-    if precision == "int8":
+
+    def make():
+        model = converted(module, input_shape)
+        if precision != "int8":
+            return model
         batches = [] if samples is None else samples(module)
         if not batches:
             raise InputError(
@@ -286,24 +221,9 @@ def compile_trunk(
                 "Reconstructor calibration=humanscene.synth.calibration."
                 "calibration_frames (the commands do)"
             )
-        model = quantized(model, batches)
-    model = _saved_ir(model, folder)
-    return CompiledForward(
-        _compiled(str(model) if isinstance(model, Path) else model, config)
-    )
+        return quantized(model, batches)
 
-
-def _compiled(model, config: dict):
-    """OpenVINO's compiled ``model`` (an IR's path, or a model), its compiled
-    form kept in the cache's ``openvino-compiled`` (OpenVINO's own model
-    cache: a launch reads it back in a quarter of the time; a damaged or
-    unwritable one is compiled afresh)."""
-    core = _core()
-    try:
-        cached = {**config, "CACHE_DIR": str(cache_dir() / "openvino-compiled")}
-        return core.compile_model(model, "CPU", cached)
-    except RuntimeError:
-        return core.compile_model(model, "CPU", config)
+    return CompiledForward(compiled_ir(folder, make, config))
 
 
 def trunk_precision(module: nn.Module, precision: str) -> str:

@@ -8,6 +8,8 @@ from humanscene.render.renderer import (
     RenderOutput,
     View,
     gl_context,
+    release_gl_context,
+    shared_renderer,
 )
 from humanscene.render.views import (
     comparison_row,
@@ -28,6 +30,8 @@ __all__ = [
     "gl_context",
     "object_mesh",
     "overlay",
+    "release_gl_context",
     "scene_meshes",
+    "shared_renderer",
     "top_side_views",
 ]

@@ -12,6 +12,7 @@ lands in pixel ``(floor(v), floor(u))``.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -137,21 +138,50 @@ void main() {
 }
 """
 
-_CONTEXT = None
+_CONTEXTS = threading.local()
 
 
 def gl_context():
-    """The process's shared headless moderngl context (EGL), made on first use."""
-    global _CONTEXT
-    if _CONTEXT is None:
+    """The calling thread's headless moderngl context (EGL), made on its
+    first use there (a context is current in one thread: a thread that
+    exports beside the reconstruction draws in its own)."""
+    context = getattr(_CONTEXTS, "context", None)
+    if context is None:
         try:
-            _CONTEXT = moderngl.create_standalone_context(backend="egl")
+            context = moderngl.create_standalone_context(backend="egl")
         except Exception as error:
             raise RuntimeError(
                 "cannot create a headless OpenGL context (EGL); rendering needs "
                 f"Mesa's EGL (libegl1) or a GPU driver: {error}"
             ) from error
-    return _CONTEXT
+        _CONTEXTS.context = context
+    return context
+
+
+RENDERERS_KEPT = 4  # sizes a thread keeps a renderer of
+
+
+def shared_renderer(width: int, height: int) -> Renderer:
+    """The calling thread's renderer of this size, made on first need; the
+    thread keeps those of its last ``RENDERERS_KEPT`` sizes (an older one
+    is released): every export of a video's frames draws with the same."""
+    kept = getattr(_CONTEXTS, "renderers", None)
+    if kept is None:
+        kept = _CONTEXTS.renderers = {}
+    renderer = kept.pop((width, height), None) or Renderer(width, height)
+    kept[(width, height)] = renderer  # the most recent last
+    while len(kept) > RENDERERS_KEPT:
+        kept.pop(next(iter(kept))).release()
+    return renderer
+
+
+def release_gl_context() -> None:
+    """Release the calling thread's context, if it made one (a thread that
+    ends releases its own)."""
+    context = getattr(_CONTEXTS, "context", None)
+    if context is not None:
+        _CONTEXTS.context, _CONTEXTS.renderers = None, {}
+        context.release()
 
 
 @dataclass
@@ -301,15 +331,23 @@ class Renderer:
             fragment_shader=_SILHOUETTE_FRAGMENT_SHADER,
         )
         size = (width, height)
+        self._buffers = [
+            self.ctx.renderbuffer(size, 4),
+            self.ctx.renderbuffer(size, 1, dtype="i4"),
+            self.ctx.renderbuffer(size, 1, dtype="f4"),
+            self.ctx.depth_renderbuffer(size),
+        ]
         self.fbo = self.ctx.framebuffer(
-            color_attachments=[
-                self.ctx.renderbuffer(size, 4),
-                self.ctx.renderbuffer(size, 1, dtype="i4"),
-                self.ctx.renderbuffer(size, 1, dtype="f4"),
-            ],
-            depth_attachment=self.ctx.depth_renderbuffer(size),
+            color_attachments=self._buffers[:3], depth_attachment=self._buffers[3]
         )
         self._depth_test = moderngl.DEPTH_TEST
+
+    def release(self) -> None:
+        """Free its framebuffer and programs in the context (moderngl frees
+        nothing by itself: a renderer made per frame held 6 MB each until
+        the context went)."""
+        for item in (self.fbo, *self._buffers, self.program, self.silhouette_program):
+            item.release()
 
     def render(
         self,

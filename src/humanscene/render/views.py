@@ -10,7 +10,13 @@ from PIL import Image
 from humanscene.body import load_body_model
 from humanscene.furniture import Furniture
 from humanscene.geometry.boxes import BOX_FACES, Box3D
-from humanscene.render.renderer import Light, Renderer, RenderMesh, View
+from humanscene.render.renderer import (
+    Light,
+    Renderer,
+    RenderMesh,
+    View,
+    shared_renderer,
+)
 from humanscene.scene import Scene, SceneObject
 
 CATEGORY_COLORS = {
@@ -54,20 +60,32 @@ def scene_meshes(scene: Scene, body=None) -> list[RenderMesh]:
         vertices, faces = object_mesh(obj)
         color = np.asarray(CATEGORY_COLORS.get(obj.category, OTHER_COLOR))
         meshes.append(RenderMesh(vertices, faces, color, i))
-    for j, human in enumerate(scene.humans):
-        if body is None:
-            body = load_body_model(human.body_model)
-        with torch.no_grad():
-            out = body(human.pose[None], human.shape[None], human.transl[None])
+    for j, (vertices, faces) in enumerate(_human_meshes(scene.humans, body)):
         meshes.append(
             RenderMesh(
-                out.vertices[0].double().numpy(),
-                body.faces.numpy(),
-                np.asarray(HUMAN_COLOR),
+                vertices.double().numpy(), faces.numpy(), np.asarray(HUMAN_COLOR),
                 len(scene.objects) + j,
             )
-        )
+        )  # fmt: skip
     return meshes
+
+
+def _human_meshes(humans: list, body=None) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """Each human's posed vertices and the faces, the humans of one body
+    model posed in one call (``body``, else loaded by their names)."""
+    out: list = [None] * len(humans)
+    for name in sorted({h.body_model for h in humans}):
+        model = body if body is not None else load_body_model(name)
+        index = [j for j, h in enumerate(humans) if h.body_model == name]
+        with torch.no_grad():
+            posed = model(
+                torch.stack([humans[j].pose for j in index]),
+                torch.stack([humans[j].shape for j in index]),
+                torch.stack([humans[j].transl for j in index]),
+            )
+        for k, j in enumerate(index):
+            out[j] = (posed.vertices[k], model.faces)
+    return out
 
 
 def mesh_names(scene: Scene) -> list[str]:
@@ -92,7 +110,7 @@ def overlay(
     Returns:
         (H, W, 3) uint8.
     """
-    renderer = renderer or Renderer(view.width, view.height)
+    renderer = renderer or shared_renderer(view.width, view.height)
     out = renderer.render(meshes, view, Light(ambient=0.5))
     drawn = (out.depth > 0)[..., None]
     blend = (1 - alpha) * image.astype(np.float32) + alpha * out.color.astype(
@@ -156,7 +174,7 @@ def top_side_views(
     forward = forward / norm if norm > 1e-6 else np.array([0.0, 1.0, 0.0])
     right = np.array([forward[1], -forward[0], 0.0])
     floor = _floor(center, extent)
-    renderer = Renderer(size, size)
+    renderer = shared_renderer(size, size)
     top = View.orthographic_view(
         center, [0.0, 0.0, -1.0], right, (extent, extent), size, size
     )
@@ -180,7 +198,7 @@ def comparison_row(
     """
     meshes = scene_meshes(pred, body)
     view = View.from_camera(pred.camera)
-    renderer = Renderer(pred.camera.width, pred.camera.height)
+    renderer = shared_renderer(pred.camera.width, pred.camera.height)
     tiles = [
         image,
         overlay(image, meshes, view, renderer=renderer),
