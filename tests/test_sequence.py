@@ -91,6 +91,38 @@ def test_a_full_disk_stops_the_run_and_indexes_only_whole_frames(
     assert names == ["p0", "p1", "p2", "p3"]
 
 
+def test_people_found_ahead_give_the_scenes_of_single_photos(
+    grace_hopper, tiny_reconstructor, tmp_path
+):
+    """Without a detections file each frame's people are found on a thread
+    ahead of the Reconstructor, with BlazePose graphs of its own: the same
+    scene as the photo alone; a frame where nobody is found fails in its
+    place in the index."""
+    pytest.importorskip("mediapipe")
+    from PIL import Image
+
+    from humanscene.sequence import reconstruct_frame
+
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    Image.fromarray(grace_hopper).save(photos / "a.png")
+    Image.fromarray(np.zeros((120, 160, 3), np.uint8)).save(photos / "b.png")
+    Image.fromarray(grace_hopper).save(photos / "c.png")
+    out = tmp_path / "out"
+    counts = reconstruct_sequence(tiny_reconstructor, photos, out)
+    assert counts == {"frames": 3, "written": 2, "skipped": 0, "failed": 1}
+    index = [json.loads(line) for line in (out / INDEX).read_text().splitlines()]
+    assert [e["name"] for e in index] == ["a", "b", "c"]
+    assert "no person or furniture found" in index[1]["error"]
+    alone = reconstruct_frame(tiny_reconstructor, grace_hopper, "a", None, None, None)
+    for folder in ("frame_00000", "frame_00002"):
+        written = json.loads((out / folder / "scene.json").read_text())
+        (human,) = written["humans"]
+        assert human["box2d"] == alone.humans[0].box2d.tolist()
+        assert human["keypoints2d"] == alone.humans[0].keypoints2d.tolist()
+        assert written["meta"]["detections"] == alone.meta["detections"]
+
+
 def test_a_video_gives_a_scene_per_frame(frames, tiny_reconstructor, tmp_path):
     import cv2
 

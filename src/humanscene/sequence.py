@@ -18,12 +18,13 @@ import queue
 import sys
 import threading
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from humanscene.data.detect import find_in_photo
+from humanscene.data.detect import PoseFinder, find_in_photo
 from humanscene.data.detections import Detections
 from humanscene.data.images import read_rgb
 from humanscene.errors import InputError
@@ -99,6 +100,22 @@ def reconstruct_frame(
     """One frame: its detections (a file or loaded; ``None``: found in the
     image; without people: people found) and the camera (the Reconstructor
     checks its size against the image's)."""
+    given, found = detect_frame(
+        image, name, detections, reconstructor.pose_finder(), reconstructor.runtime
+    )
+    return reconstructed(reconstructor, image, given, found, camera, intrinsics)
+
+
+def detect_frame(
+    image: np.ndarray,
+    name: str,
+    detections: Detections | str | os.PathLike | None,
+    finder,
+    runtime: str | None,
+) -> tuple[Detections, str | None]:
+    """A frame's detections (see :func:`reconstruct_frame`) and, where some
+    were found in the image, the line saying what (NanoDet on ``runtime``,
+    BlazePose by ``finder``)."""
     height, width = image.shape[:2]
     given, found = Detections(), None
     if isinstance(detections, Detections):
@@ -106,10 +123,7 @@ def reconstruct_frame(
     elif detections is not None:
         given = Detections.load(detections, width, height)
     if not given.people:
-        seen, found = find_in_photo(
-            image, detections is None, reconstructor.pose_finder(),
-            reconstructor.runtime,
-        )  # fmt: skip
+        seen, found = find_in_photo(image, detections is None, finder, runtime)
         given.people = seen.people
         if detections is None:
             given.objects = seen.objects
@@ -118,6 +132,19 @@ def reconstruct_frame(
                 f"{name}: no person or furniture found; give boxes in "
                 "--detections FILE (see the README)"
             )
+    return given, found
+
+
+def reconstructed(
+    reconstructor: Reconstructor,
+    image: np.ndarray,
+    given: Detections,
+    found: str | None,
+    camera: Camera | None,
+    intrinsics,
+) -> Scene:
+    """The frame's scene from its detections (``found``: what was found in
+    the image, kept in its ``meta``)."""
     scene = reconstructor(image, given, camera, intrinsics)
     if found is not None:
         scene.meta["detections"] = found
@@ -231,6 +258,57 @@ class _Exporter:
             self.failure = error
 
 
+class _DetectingAhead:
+    """Each frame's detections (:func:`detect_frame`) found on a thread of its
+    own, a frame ahead of the Reconstructor, with BlazePose graphs of its own
+    (NanoDet's compiled graph and BlazePose release the GIL: they run beside
+    the networks). A frame's InputError is its result."""
+
+    def __init__(self, detections: str | None, runtime: str) -> None:
+        self.detections, self.runtime = detections, runtime
+        self.pool = ThreadPoolExecutor(1, thread_name_prefix="detect")
+        self.finder: PoseFinder | None = None
+        self.tried = False
+
+    def frames(self, frames, done: dict) -> Iterator[tuple]:
+        """``(index, name, image, (detections, found) or InputError)`` of
+        each frame of ``frames``, the last None for those ``done``."""
+        pending = None
+        for index, (name, image) in enumerate(frames):
+            work = (
+                None if index in done else self.pool.submit(self._detect, name, image)
+            )
+            if pending is not None:
+                yield self._result(*pending)
+            pending = (index, name, image, work)
+        if pending is not None:
+            yield self._result(*pending)
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+        if self.finder is not None:
+            self.finder.close()
+
+    @staticmethod
+    def _result(index, name, image, work):
+        return index, name, image, None if work is None else work.result()
+
+    def _detect(self, name: str, image):
+        if isinstance(image, InputError):
+            return image
+        if not self.tried:  # mediapipe missing: find_in_photo says so per frame
+            self.tried = True
+            with contextlib.suppress(InputError):
+                self.finder = PoseFinder()
+        try:
+            return detect_frame(
+                image, name, frame_detections(self.detections, name), self.finder,
+                self.runtime,
+            )  # fmt: skip
+        except InputError as error:
+            return error
+
+
 def reconstruct_sequence(
     reconstructor: Reconstructor,
     source: str | os.PathLike,
@@ -242,7 +320,8 @@ def reconstruct_sequence(
 ) -> dict:
     """Every frame of a folder or video into ``out``; returns counts
     (``frames``, ``written``, ``skipped`` (done before), ``failed``). A
-    frame's files are written (:class:`_Exporter`) while the next one is
+    frame's detections are found (:class:`_DetectingAhead`) and its files
+    written (:class:`_Exporter`) while the one before, and the one after, is
     reconstructed."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -253,22 +332,21 @@ def reconstruct_sequence(
         disable=not sys.stderr.isatty() if progress is None else not progress,
     )  # fmt: skip
     seen = skipped = 0
+    detector = _DetectingAhead(detections, reconstructor.runtime)
     exporter = _Exporter(out, bar)
     try:
-        for index, (name, image) in enumerate(bar):
+        for index, name, image, detected in detector.frames(bar, done):
             seen += 1
-            if index in done:
+            if detected is None:
                 skipped += 1
                 continue
-            folder = f"frame_{index:05d}"
-            entry = {"frame": index, "name": name, "folder": folder}
+            entry = {"frame": index, "name": name, "folder": f"frame_{index:05d}"}
             try:
-                if isinstance(image, InputError):
-                    raise image
-                scene = reconstruct_frame(
-                    reconstructor, image, name, frame_detections(detections, name),
-                    camera, intrinsics,
-                )  # fmt: skip
+                if isinstance(detected, InputError):
+                    raise detected
+                scene = reconstructed(
+                    reconstructor, image, *detected, camera, intrinsics
+                )
             except InputError as error:
                 entry["error"] = str(error)
                 bar.write(f"frame {index} ({name}): {error}", file=sys.stderr)
@@ -282,8 +360,10 @@ def reconstruct_sequence(
             meshes = scene_meshes(scene, reconstructor.body)
             exporter.put(entry, scene, image, meshes)
     except BaseException:
+        detector.close()
         exporter.close(abandon=True)
         raise
+    detector.close()
     exporter.close()
     return {
         "frames": seen, "written": exporter.written, "skipped": skipped,
