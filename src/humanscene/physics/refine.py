@@ -36,6 +36,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -50,6 +51,7 @@ from humanscene.geometry.transforms import (
     projection_matrix,
     transform_points,
 )
+from humanscene.physics import rigid_energy
 from humanscene.physics.articulation import (
     Articulation,
     articulate,
@@ -158,6 +160,11 @@ class RefineConfig:
     """Prior scale: shape units a person's shape moves for a unit of cost."""
     reshape_lr: float = 0.01
     """The shapes' Adam step size, shape units."""
+    closed_form: bool = True
+    """Whether the steps of rigid bodies (no joints turned, no shape changed,
+    ``overlap`` 0) take the energy's gradient in closed form
+    (:mod:`humanscene.physics.rigid_energy`, numpy) rather than by autograd:
+    the same steps to rounding, in a fraction of the time."""
 
 
 def refine_config(refine: bool | RefineConfig) -> RefineConfig | None:
@@ -289,6 +296,11 @@ def _inside_counts(body: Tensor, rises: Tensor, parts: Box3D | None) -> Tensor:
     own = torch.arange(count).repeat_interleave(candidates)
     inside = (height[torch.arange(len(flat)), own] < 0).sum(-1)  # (P * G,)
     return inside.view(count, candidates).to(rises)
+
+
+def _array(tensor: Tensor) -> np.ndarray:
+    """A tensor as a float64 array (the closed-form gradient's precision)."""
+    return tensor.detach().double().numpy()
 
 
 def _image_box(uv: Tensor, limit: Tensor) -> Tensor:
@@ -499,9 +511,28 @@ def refine_scene(
     if not count and not objects_count:
         return Refined(move.detach(), objects, {})
     optimiser = _Adam(variables, rates)
-    before = None
+    before = problem = None
+    rigid = bend is None and reshape is None and not config.overlap
+    rigid = rigid and config.closed_form
+    if rigid and config.steps:  # the gradient in closed form
+        problem = rigid_energy.RigidProblem(
+            body=_array(body), joints=_array(joints),
+            rows=None if rows is None else rows.numpy(),
+            touched=None if touch is None else _array(touch),
+            owner=near_layout.owner.numpy(), part_center=_array(near_layout.center),
+            part_size=_array(near_layout.size), projection=_array(projection),
+            image_weight=_array(image_weight).reshape(-1),
+            center0=_array(center0), size0=_array(size0), yaw0=_array(yaw0),
+            box_target=_array(box_target), diagonal=diagonal, limit=_array(limit),
+            in_front=_array(in_front), weights=vars(config),
+        )  # fmt: skip
+        arrays = [_array(v) for v in variables]
+        before = rigid_energy.adam_steps(problem, arrays, config.steps, config.lr)
+        with torch.no_grad():
+            for value, array in zip(variables, arrays, strict=True):
+                value.copy_(torch.from_numpy(array))
     with torch.enable_grad():
-        for step in range(config.steps):
+        for step in range(config.steps if before is None else 0):
             values = terms()
             if before is None:  # the terms where the networks put everything
                 before = {k: float(v.detach()) for k, v in values.items()}
@@ -534,7 +565,11 @@ def refine_scene(
         with torch.no_grad():
             points = posed()[0] if exact is None else exact + move[:, None]
             move += _snapped(points, rows, touch, parts, config)
-    with torch.no_grad():
-        after = {k: float(v) for k, v in terms().items()}
+    if problem is not None:  # the same terms, without torch's dispatch
+        arrays = [_array(v) for v in variables]
+        after = rigid_energy.energy(problem, *arrays, gradient=False)[0]
+    else:
+        with torch.no_grad():
+            after = {k: float(v) for k, v in terms().items()}
     energy = {k: (round(before[k], 5), round(after[k], 5)) for k in before}
     return Refined(move.detach(), refined, energy, turns, shaped)
