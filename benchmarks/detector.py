@@ -1,5 +1,6 @@
-"""The photo detector's time per image: NanoDet-m alone (letterboxed to 416 px,
-run by the TF.js graph reader in torch) and the whole search of ``reconstruct``
+"""The photo detector's time per image: NanoDet-m alone (letterboxed to 416 px;
+its TF.js graph op by op in torch and compiled by OpenVINO, where installed,
+the calls alternating) and the whole search of ``reconstruct``
 without a detections file (NanoDet, then BlazePose in each person's box), on
 matplotlib's Grace Hopper photo (512 x 600) and on a 640 x 480 blank frame;
 then BlazePose in 2 and 4 boxes around her, one box at a time
@@ -12,6 +13,7 @@ per thread).
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import statistics
 import time
 from pathlib import Path
@@ -46,13 +48,20 @@ def main() -> None:
         "grace_hopper 512x600": np.asarray(Image.open(path).convert("RGB")),
         "blank 640x480": np.zeros((480, 640, 3), np.uint8),
     }
-    detector = NanoDet()
+    detectors = {"torch": NanoDet(runtime="torch")}
+    if importlib.util.find_spec("openvino"):
+        detectors["openvino"] = NanoDet(runtime="openvino")
     with PoseFinder() as finder:
         for name, image in photos.items():
-            found = detector(image)
-            median, spread = timed(lambda image=image: detector(image), args.repeats)
-            print(f"NanoDet        {name:22s} {median:7.1f} ms (spread {spread:.1f})"
-                  f"  {len(found)} found")  # fmt: skip
+            times: dict[str, list[float]] = {runtime: [] for runtime in detectors}
+            for _ in range(args.repeats):
+                for runtime, detector in detectors.items():
+                    times[runtime].append(timed(lambda d=detector: d(image), 1)[0])
+            for runtime, detector in detectors.items():
+                found = detector(image)
+                print(f"NanoDet, {runtime:8s} {name:22s} "
+                      f"{statistics.median(times[runtime]):7.1f} ms  "
+                      f"{len(found)} found")  # fmt: skip
             median, spread = timed(
                 lambda image=image: find_in_photo(image, finder=finder), args.repeats
             )

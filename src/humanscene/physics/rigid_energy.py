@@ -199,7 +199,8 @@ def _people(problem, move, yaw, size, center, out, gradient,
 class _PartDistances:
     """Signed distances (P * N, K) of points to the parts near them, the
     parts placed by their objects (centre, size, yaw: a turn about z), and
-    their backward."""
+    their backward; by coordinate (arrays (P * N, K) each: numpy reduces a
+    last axis of 3 slowly)."""
 
     def __init__(self, points, problem, yaw, size, center) -> None:
         owner = self.owner = problem.owner
@@ -207,37 +208,40 @@ class _PartDistances:
         self.cos, self.sin = np.cos(yaw[owner]), np.sin(yaw[owner])  # (K,)
         local = self.local = problem.part_center * size[owner]  # (K, 3)
         part_center = center[owner] + _turned(local, self.cos, self.sin)
-        self.half = problem.part_size * size[owner] / 2
+        half = problem.part_size * size[owner] / 2
         dx = points[:, 0, None] - part_center[:, 0]  # (N, K)
         dy = points[:, 1, None] - part_center[:, 1]
-        dz = points[:, 2, None] - part_center[:, 2]
-        self.qx = dx * self.cos + dy * self.sin  # in the part's frame
-        self.qy = dy * self.cos - dx * self.sin
-        q = np.stack([self.qx, self.qy, dz], -1)  # (N, K, 3)
-        self.sign = np.sign(q)
-        excess = np.abs(q) - self.half
-        self.positive = np.maximum(excess, 0)
-        self.outside = np.sqrt(np.square(self.positive).sum(-1))
-        deepest, self.deepest_share = _min_weights(-excess, -1)
-        self.deepest = -deepest  # the largest excess: < 0 inside
+        self.q = [
+            dx * self.cos + dy * self.sin,
+            dy * self.cos - dx * self.sin,
+            points[:, 2, None] - part_center[:, 2],
+        ]  # in the part's frame
+        excess = [np.abs(q) - half[:, i] for i, q in enumerate(self.q)]
+        self.positive = [np.maximum(e, 0) for e in excess]
+        px, py, pz = self.positive
+        self.outside = np.sqrt(px * px + py * py + pz * pz)
+        self.deepest = np.maximum(np.maximum(excess[0], excess[1]), excess[2])
+        ties = [e == self.deepest for e in excess]  # amax's gradient: split
+        count = ties[0].astype(np.float64) + ties[1] + ties[2]
+        self.deepest_share = [t / count for t in ties]
         self.values = self.outside + np.minimum(self.deepest, 0)
 
     def backward(self, grad, g_center, g_size, g_yaw) -> np.ndarray:
         """Add the objects' gradients of ``grad`` (P * N, K) on the distances;
         returns the points' (P * N, 3)."""
-        outside = self.outside[..., None]
-        along = np.divide(self.positive, outside, out=np.zeros_like(self.positive),
-                          where=outside > 0)  # fmt: skip
-        inner = (self.deepest <= 0)[..., None] * self.deepest_share
-        g_excess = grad[..., None] * (along + inner)  # (N, K, 3)
-        g_q = g_excess * self.sign
-        gx, gy, gz = g_q[..., 0], g_q[..., 1], g_q[..., 2]
+        scale = np.divide(grad, self.outside, out=np.zeros_like(grad),
+                          where=self.outside > 0)  # fmt: skip
+        inner = grad * (self.deepest <= 0)
+        g_excess = [scale * p + inner * t
+                    for p, t in zip(self.positive, self.deepest_share, strict=True)]  # fmt: skip
+        gx, gy, gz = (g * np.sign(q) for g, q in zip(g_excess, self.q, strict=True))
         g_dx = gx * self.cos - gy * self.sin
         g_dy = gx * self.sin + gy * self.cos
         g_points = np.stack([g_dx.sum(1), g_dy.sum(1), gz.sum(1)], -1)
         g_part = -np.stack([g_dx.sum(0), g_dy.sum(0), gz.sum(0)], -1)  # (K, 3)
-        g_half = -g_excess.sum(0)  # (K, 3)
-        turn = (gx * self.qy - gy * self.qx).sum(0)  # through the part's frame
+        g_half = -np.stack([g.sum(0) for g in g_excess], -1)  # (K, 3)
+        qx, qy = self.q[0], self.q[1]
+        turn = (gx * qy - gy * qx).sum(0)  # through the part's frame
         turn += (g_part * _turned(self.local, -self.sin, self.cos, False)).sum(-1)
         g_local = _turned(g_part, self.cos, -self.sin)  # R^T g
         grown = g_local * self.layout_center + g_half * self.layout_size / 2
