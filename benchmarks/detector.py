@@ -56,7 +56,8 @@ def main() -> None:
             times: dict[str, list[float]] = {runtime: [] for runtime in detectors}
             for _ in range(args.repeats):
                 for runtime, detector in detectors.items():
-                    times[runtime].append(timed(lambda d=detector: d(image), 1)[0])
+                    call = lambda d=detector, i=image: d(i)  # noqa: E731
+                    times[runtime].append(timed(call, 1)[0])
             for runtime, detector in detectors.items():
                 found = detector(image)
                 print(f"NanoDet, {runtime:8s} {name:22s} "

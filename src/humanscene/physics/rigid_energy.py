@@ -232,8 +232,8 @@ class _PartDistances:
         scale = np.divide(grad, self.outside, out=np.zeros_like(grad),
                           where=self.outside > 0)  # fmt: skip
         inner = grad * (self.deepest <= 0)
-        g_excess = [scale * p + inner * t
-                    for p, t in zip(self.positive, self.deepest_share, strict=True)]  # fmt: skip
+        shares = zip(self.positive, self.deepest_share, strict=True)
+        g_excess = [scale * p + inner * t for p, t in shares]
         gx, gy, gz = (g * np.sign(q) for g, q in zip(g_excess, self.q, strict=True))
         g_dx = gx * self.cos - gy * self.sin
         g_dy = gx * self.sin + gy * self.cos
