@@ -58,6 +58,7 @@ from humanscene.models.human_net import (
     body_model_for,
     camera_frame_body,
     human_net_inputs,
+    object_crops,
     pose_in_world,
 )
 from humanscene.models.layout_net import (
@@ -368,8 +369,9 @@ class Reconstructor:
             seen = self.see_people(image.numpy(), people)
             stages["blazepose"] = time.perf_counter() - t0
             t0 = time.perf_counter()
+            object_features = self._object_features(images, boxes2d)
             pred, people_cam = self._people(
-                images, people, seen, boxes2d, K, world_from_camera
+                images, people, seen, boxes2d, K, world_from_camera, object_features
             )
             stages["human"] = time.perf_counter() - t0
             if world_from_camera is None and self.human_net.floor_encoder is not None:
@@ -462,9 +464,21 @@ class Reconstructor:
         pose = camera_pose_from_layout(pred.up, pred.height)[0]
         return pose, pred.box()[0]
 
-    def _people(self, images, people, seen, boxes2d, K, world_from_camera):
-        """HumanNet on every person at once, each against all the objects;
-        its output and the bodies' camera-frame vertices and joints."""
+    def _object_features(self, images, boxes2d) -> Tensor | None:
+        """HumanNet's features of the frame's objects (each once, however
+        many people they are related to; None without a relation)."""
+        if self.human_net.relation is None:
+            return None
+        frames = torch.zeros(len(boxes2d), dtype=torch.long)
+        crops = object_crops(self.human_net, images, boxes2d, frames)
+        return self.human_net.object_features(crops)
+
+    def _people(
+        self, images, people, seen, boxes2d, K, world_from_camera, object_features
+    ):
+        """HumanNet on every person at once, each against all the objects
+        (their features from :meth:`_object_features`); its output and the
+        bodies' camera-frame vertices and joints."""
         count = len(people)
         person_boxes = torch.stack([p.box2d for p in people])
         objects = len(boxes2d)
@@ -479,6 +493,8 @@ class Reconstructor:
             pose, **estimate_tensors(seen, *images.shape[-2:]),
             person_images=torch.zeros(count, dtype=torch.long),
             object_images=zeros,
+            object_features=None if object_features is None
+            else object_features.repeat(count, 1),
         )  # fmt: skip
         pred = self.human_net(**inputs)
         return pred, camera_frame_body(self.body, pred)

@@ -132,6 +132,14 @@ def test_human_net_outputs(relation, rng):
         assert not torch.allclose(
             net(crops, boxes, K.expand(2, 3, 3), **moved).camera, out.camera
         )
+        # the objects' features made apart give the same people
+        features = net.eval().object_features(objects["object_crops"])
+        given = dict(objects, object_crops=None, object_features=features)
+        with torch.no_grad():
+            expected = net(crops, boxes, K.expand(2, 3, 3), **objects)
+            apart = net(crops, boxes, K.expand(2, 3, 3), **given)
+        assert torch.allclose(apart.camera, expected.camera, atol=1e-5)
+        assert torch.allclose(apart.pose, expected.pose, atol=1e-5)
 
 
 def test_human_net_takes_its_sizes_from_the_body_model(fake_smplx_file, rng):

@@ -411,21 +411,31 @@ class HumanNet(nn.Module):
         object_crops: Tensor | None,
         object_boxes: Tensor | None,
         object_frames: Tensor | None,
+        object_features: Tensor | None = None,
     ) -> Tensor:
         """(B, 2048) person features, with the relation feature when enabled."""
         features = self.pool(self.trunk(crops)).flatten(1)
         if self.relation is None:
             return features
-        if object_crops is None or object_boxes is None or object_frames is None:
+        given = object_crops is not None or object_features is not None
+        if not given or object_boxes is None or object_frames is None:
             raise ValueError("this HumanNet relates people to objects; pass them")
         people = len(features)
-        objects = self.object_pool(self.object_trunk(object_crops)).flatten(1)
+        objects = object_features
+        if objects is None:
+            objects = self.object_features(object_crops)
         relation = self.relation(
             torch.cat([features, objects.to(features.dtype)]),
             torch.cat([crop_boxes, object_boxes]),
             torch.cat([torch.arange(people, device=features.device), object_frames]),
         )
         return features + relation[:people]
+
+    def object_features(self, object_crops: Tensor) -> Tensor:
+        """(K, 2048) the objects' features (the object trunk, pooled) from
+        their crops: what ``forward`` makes of ``object_crops``, made apart
+        where the same objects serve several people."""
+        return self.object_pool(self.object_trunk(object_crops)).flatten(1)
 
     def forward(
         self,
@@ -438,6 +448,7 @@ class HumanNet(nn.Module):
         floor: Tensor | None = None,
         heading: Tensor | None = None,
         pose: Tensor | None = None,
+        object_features: Tensor | None = None,
     ) -> HumanParams:
         """Regress B people.
 
@@ -456,8 +467,13 @@ class HumanNet(nn.Module):
                 :func:`heading_targets`); None takes the most likely ones.
             pose: (B, 199) :func:`pose_input` (with ``pose_input``; None is
                 BlazePose finding nobody).
+            object_features: (K, 2048) :meth:`object_features` of the
+                objects' crops, in place of ``object_crops``.
         """
-        x = self.features(crops, crop_boxes, object_crops, object_boxes, object_frames)
+        x = self.features(
+            crops, crop_boxes, object_crops, object_boxes, object_frames,
+            object_features,
+        )  # fmt: skip
         if self.floor_encoder is not None:
             if floor is None:
                 floor = x.new_zeros(len(x), FLOOR_INFO_DIM)
@@ -555,6 +571,7 @@ def human_net_inputs(
     masks: Tensor | None = None,
     person_images: Tensor | None = None,
     object_images: Tensor | None = None,
+    object_features: Tensor | None = None,
 ) -> dict:
     """``net``'s keyword inputs for B people (their (B, 4) boxes and (B, 3, 3)
     intrinsics) in images (N, 3, H, W): person b is in image
@@ -564,7 +581,9 @@ def human_net_inputs(
     the (B, 4, 4) camera poses (None: unknown), with ``pose_input``
     BlazePose's keypoints and world landmarks (B, 33, 3) and with
     ``mask_input`` its person masks (B, H, W) (None: not found): the one
-    preprocessing path of training, evaluation and inference."""
+    preprocessing path of training, evaluation and inference. Given the
+    objects' ``object_features`` (:meth:`HumanNet.object_features`), their
+    crops are not cut."""
     crop_boxes = person_crop_boxes(person_boxes, net.crop_scale)
     frames = person_images
     if frames is None:
@@ -590,20 +609,28 @@ def human_net_inputs(
     if net.relation is not None:
         if object_boxes is None or object_frames is None:
             raise ValueError("this HumanNet relates people to objects; pass them")
-        object_crops = crop_images(
-            images, object_boxes, object_images, net.object_crop_size, CROP_SAMPLING
-        )
-        inputs.update(
-            object_crops=object_crops.contiguous(memory_format=torch.channels_last),
-            object_boxes=object_boxes,
-            object_frames=object_frames,
-        )
+        inputs.update(object_boxes=object_boxes, object_frames=object_frames)
+        if object_features is not None:
+            inputs["object_features"] = object_features
+        else:
+            inputs["object_crops"] = object_crops(
+                net, images, object_boxes, object_images
+            )
     if net.pose_encoder is not None and keypoints is not None:
         world = torch.zeros_like(keypoints) if world is None else world
         inputs["pose"] = pose_input(
             keypoints.float(), world.float(), crop_boxes.float()
         )
     return inputs
+
+
+def object_crops(
+    net: HumanNet, images: Tensor, boxes: Tensor, frames: Tensor
+) -> Tensor:
+    """The crops (K, 3, s, s) of HumanNet's object trunk: objects' boxes (K, 4)
+    in images (N, 3, H, W), box k in image ``frames[k]``."""
+    crops = crop_images(images, boxes, frames, net.object_crop_size, CROP_SAMPLING)
+    return crops.contiguous(memory_format=torch.channels_last)
 
 
 def body_model_for(config: HumanNetConfig) -> BodyModel:
