@@ -82,7 +82,7 @@ def test_a_full_disk_stops_the_run_and_indexes_only_whole_frames(
         reconstruct_sequence(tiny_reconstructor, photos, out, str(boxes), camera)
     index = [json.loads(line) for line in (out / INDEX).read_text().splitlines()]
     assert [e["name"] for e in index] == ["p0"]
-    assert calls[:2] == ["frame_00000", "frame_00001"]
+    assert calls == ["frame_00000", "frame_00001"]  # nothing written after it
     assert not (out / "frame_00001" / "scene.json").exists()
     monkeypatch.setattr(sequence, "export_scene", export)
     again = reconstruct_sequence(tiny_reconstructor, photos, out, str(boxes), camera)

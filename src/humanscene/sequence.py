@@ -203,7 +203,8 @@ class _Exporter:
         self.out, self.bar = out, bar
         self.jobs: queue.Queue = queue.Queue(maxsize=1)
         self.written = self.failed = 0
-        self.failure: BaseException | None = None
+        self.failure: BaseException | None = None  # it writes nothing after
+        self.raised = False
         self.thread = threading.Thread(target=self._run, name="export", daemon=True)
         self.thread.start()
 
@@ -225,9 +226,9 @@ class _Exporter:
         self._raise()
 
     def _raise(self) -> None:
-        if self.failure is not None:
-            failure, self.failure = self.failure, None
-            raise failure
+        if self.failure is not None and not self.raised:
+            self.raised = True
+            raise self.failure
 
     def _run(self) -> None:
         try:
