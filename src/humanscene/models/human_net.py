@@ -592,9 +592,10 @@ def human_net_inputs(
         object_images = object_frames
     crops = crop_images(images, crop_boxes, frames, net.crop_size, CROP_SAMPLING)
     if net.mask_input:
-        if masks is None:
-            masks = images.new_zeros(len(person_boxes), *images.shape[-2:])
-        planes = crop_masks(masks, crop_boxes.float(), net.crop_size)
+        if masks is None or not masks.any():  # nobody found: empty planes
+            planes = crops.new_zeros(len(person_boxes), 1, *crops.shape[-2:])
+        else:
+            planes = crop_masks(masks, crop_boxes.float(), net.crop_size)
         crops = torch.cat([crops, planes.to(crops)], dim=1)
     inputs = {
         "crops": crops.contiguous(memory_format=torch.channels_last),
