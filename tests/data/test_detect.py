@@ -88,3 +88,28 @@ def test_blazepose_in_several_boxes_at_once_matches_one_at_a_time(grace_hopper):
             assert torch.equal(a.keypoints, b.keypoints)
             assert torch.equal(a.world, b.world) and torch.equal(a.mask, b.mask)
     assert not torch.equal(together[0].keypoints, together[2].keypoints)
+
+
+QUIET_AFTER_START = """
+import time
+from humanscene.data.detect import PoseFinder
+finder = PoseFinder()
+time.sleep(0.5)  # its graph's threads would log meanwhile
+print("made")
+"""
+
+
+def test_a_new_pose_finder_leaves_stderr_quiet():
+    """mediapipe's graph opens its models on threads that log to stderr
+    (TFLite's delegate, absl's feedback manager); the finder waits for them
+    inside its silencer."""
+    pytest.importorskip("mediapipe")
+    import subprocess
+    import sys
+
+    run = subprocess.run(
+        [sys.executable, "-c", QUIET_AFTER_START], capture_output=True, text=True,
+        timeout=120,
+    )  # fmt: skip
+    assert run.returncode == 0 and run.stdout.strip() == "made"
+    assert "TensorFlow Lite" not in run.stderr and "Feedback manager" not in run.stderr

@@ -108,6 +108,9 @@ class PoseFinder:
                 model_complexity=complexity,
                 enable_segmentation=True,
             )
+            # its graph opens its models on threads of its own, which log as
+            # they do: one blank image waits for them here, silenced
+            self._pose.process(np.zeros((64, 64, 3), np.uint8))
         self.complexity = complexity
         self.workers = workers or min(usable_cpus(), self.MAX_WORKERS)
         self._helpers: list[PoseFinder] = []  # the other threads' graphs
