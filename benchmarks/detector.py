@@ -54,15 +54,16 @@ def main() -> None:
     with PoseFinder() as finder:
         for name, image in photos.items():
             times: dict[str, list[float]] = {runtime: [] for runtime in detectors}
+            found = {runtime: d(image) for runtime, d in detectors.items()}  # warm
             for _ in range(args.repeats):
                 for runtime, detector in detectors.items():
-                    call = lambda d=detector, i=image: d(i)  # noqa: E731
-                    times[runtime].append(timed(call, 1)[0])
-            for runtime, detector in detectors.items():
-                found = detector(image)
+                    start = time.perf_counter()
+                    detector(image)
+                    times[runtime].append(1000 * (time.perf_counter() - start))
+            for runtime in detectors:
                 print(f"NanoDet, {runtime:8s} {name:22s} "
                       f"{statistics.median(times[runtime]):7.1f} ms  "
-                      f"{len(found)} found")  # fmt: skip
+                      f"{len(found[runtime])} found")  # fmt: skip
             median, spread = timed(
                 lambda image=image: find_in_photo(image, finder=finder), args.repeats
             )

@@ -12,9 +12,9 @@ reader exists without TensorFlow (tfjs-graph-converter needs it installed).
 shapes: traced once through :class:`TfjsGraph`'s ops (each constant of the
 graph becomes the IR's), its IR cached under a key of the graph, its weights,
 the shapes and OpenVINO's version (:mod:`humanscene.compiled`), and compiled
-in float32: the same outputs to a few millionths, in a half to two thirds
-of the eager ops' time on the photo detector (docs/results.md "A folder or
-a video end to end").
+in float32: the same outputs to a few millionths; the photo detector's
+whole call takes 8-47% less time than with the eager ops (docs/results.md
+"A folder or a video end to end").
 """
 
 from __future__ import annotations

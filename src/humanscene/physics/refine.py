@@ -510,11 +510,9 @@ def refine_scene(
         rates.append(config.reshape_lr)
     if not count and not objects_count:
         return Refined(move.detach(), objects, {})
-    optimiser = _Adam(variables, rates)
     before = problem = None
     rigid = bend is None and reshape is None and not config.overlap
-    rigid = rigid and config.closed_form
-    if rigid and config.steps:  # the gradient in closed form
+    if rigid and config.closed_form and config.steps:  # the gradient by hand
         problem = rigid_energy.RigidProblem(
             body=_array(body), joints=_array(joints),
             rows=None if rows is None else rows.numpy(),
@@ -531,18 +529,20 @@ def refine_scene(
         with torch.no_grad():
             for value, array in zip(variables, arrays, strict=True):
                 value.copy_(torch.from_numpy(array))
-    with torch.enable_grad():
-        for step in range(config.steps if before is None else 0):
-            values = terms()
-            if before is None:  # the terms where the networks put everything
-                before = {k: float(v.detach()) for k, v in values.items()}
-            torch.stack(list(values.values())).sum().backward()
-            optimiser.step(1 - 0.9 * step / config.steps)  # fine last steps to settle
-            if bend is not None:  # plain gradient steps, each at most bend_step
-                with torch.no_grad():
-                    descent = config.bend_lr * bend.grad
-                    bend -= descent.clamp(-config.bend_step, config.bend_step)
-                bend.grad = None
+    else:
+        optimiser = _Adam(variables, rates)
+        with torch.enable_grad():
+            for step in range(config.steps):
+                values = terms()
+                if before is None:  # the terms where the networks put everything
+                    before = {k: float(v.detach()) for k, v in values.items()}
+                torch.stack(list(values.values())).sum().backward()
+                optimiser.step(1 - 0.9 * step / config.steps)  # fine last steps
+                if bend is not None:  # plain gradient steps, each at most bend_step
+                    with torch.no_grad():
+                        descent = config.bend_lr * bend.grad
+                        bend -= descent.clamp(-config.bend_step, config.bend_step)
+                    bend.grad = None
     if before is None:  # no steps
         with torch.no_grad():
             before = {k: float(v) for k, v in terms().items()}

@@ -198,10 +198,9 @@ def comparison_row(
     """
     meshes = scene_meshes(pred, body)
     view = View.from_camera(pred.camera)
-    renderer = shared_renderer(pred.camera.width, pred.camera.height)
     tiles = [
         image,
-        overlay(image, meshes, view, renderer=renderer),
+        overlay(image, meshes, view),
         top_side_views(pred, meshes),
         top_side_views(truth, scene_meshes(truth, body)),
     ]
