@@ -267,11 +267,11 @@ class Reconstructor:
                    runtime, calibration)  # fmt: skip
 
     def pose_finder(self):
-        """BlazePose, loaded on first use (None where mediapipe is missing and
-        the HumanNet does not need it)."""
+        """BlazePose on the Reconstructor's runtime, loaded on first use (None
+        where mediapipe is missing and the HumanNet does not need it)."""
         if self._pose_finder is None:
             try:
-                self._pose_finder = PoseFinder()
+                self._pose_finder = PoseFinder(runtime=self.runtime)
             except InputError:
                 if self.human_net.reads_blazepose:
                     raise

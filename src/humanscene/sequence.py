@@ -261,7 +261,7 @@ class _Exporter:
 
 class _DetectingAhead:
     """Each frame's detections (:func:`detect_frame`) found on a thread of its
-    own, a frame ahead of the Reconstructor, with BlazePose graphs of its own
+    own, a frame ahead of the Reconstructor, with a BlazePose of its own
     (NanoDet's compiled graph and BlazePose release the GIL: they run beside
     the networks). A frame's InputError is its result."""
 
@@ -300,7 +300,7 @@ class _DetectingAhead:
         if not self.tried:  # mediapipe missing: find_in_photo says so per frame
             self.tried = True
             with contextlib.suppress(InputError):
-                self.finder = PoseFinder()
+                self.finder = PoseFinder(runtime=self.runtime)
         try:
             return detect_frame(
                 image, name, frame_detections(self.detections, name), self.finder,

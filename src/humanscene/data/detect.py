@@ -4,7 +4,9 @@ mediapipe 0.10.21 is the last release whose wheel ships its pose models (no
 download at run time); ``make`` installs it (``requirements-nodeps.txt``).
 Its single-person pose model gives 33 landmarks with visibility, the same 33
 as metric 3D "world" landmarks (metres, origin between the hips, camera-aligned
-axes) and a person mask. :class:`PoseFinder` runs it on a whole photo (the
+axes) and a person mask. :class:`PoseFinder` runs its models compiled by
+OpenVINO (:mod:`humanscene.data.blazepose`) or in mediapipe's own graph, on
+a whole photo (the
 most prominent person) or inside a person's box (:meth:`PoseFinder.in_box`,
 on a square crop around it: how each person of a detections file, and each
 synthetic person when a dataset is made, gets their keypoints).
@@ -24,7 +26,9 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from humanscene.compiled import check_runtime_name, default_runtime
 from humanscene.constants import BLAZEPOSE_LANDMARKS as LANDMARKS
+from humanscene.data.blazepose import BlazePose
 from humanscene.data.detections import Detection, Detections
 from humanscene.data.nanodet import SCORE_THRESHOLD, NanoDet, detections_from
 from humanscene.errors import InputError
@@ -74,6 +78,51 @@ class PoseEstimate:
         return box if inside and (box[2:] > box[:2]).all() else None
 
 
+def box_crop(image: np.ndarray, box: Tensor) -> tuple[np.ndarray, np.ndarray]:
+    """The square crop (``BOX_CROP_PX`` a side) BlazePose reads for a person's
+    ``box`` (4,), and its 2 x 3 warp from the photo's pixels: the square is
+    ``BOX_CROP_SCALE`` x the box's longer side, black beyond the box grown by
+    ``BOX_MARGIN`` (and beyond the photo), so a neighbour in the crop is not
+    taken for the person (BlazePose follows the most prominent)."""
+    height, width = image.shape[:2]
+    x0, y0, x1, y1 = (float(v) for v in box)
+    grow_x, grow_y = BOX_MARGIN * (x1 - x0), BOX_MARGIN * (y1 - y0)
+    kept = np.zeros_like(image)
+    left_px, right_px = max(int(x0 - grow_x), 0), min(int(np.ceil(x1 + grow_x)), width)
+    top_px, bottom_px = max(int(y0 - grow_y), 0), min(int(np.ceil(y1 + grow_y)), height)
+    kept[top_px:bottom_px, left_px:right_px] = image[top_px:bottom_px, left_px:right_px]
+    side = max(x1 - x0, y1 - y0, 1.0) * BOX_CROP_SCALE
+    left, top = (x0 + x1 - side) / 2, (y0 + y1 - side) / 2
+    scale = BOX_CROP_PX / side
+    # pixel centres: crop pixel c samples image point left + (c + 0.5) / scale
+    warp = np.array([[scale, 0, -left * scale], [0, scale, -top * scale]])
+    crop = cv2.warpAffine(
+        kept, warp, (BOX_CROP_PX, BOX_CROP_PX),
+        flags=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0),
+    )  # fmt: skip
+    return crop, warp
+
+
+def _mediapipe_pose(complexity: int):
+    """mediapipe's static-image Pose graph, its start-up lines silenced."""
+    os.environ.setdefault("GLOG_minloglevel", "2")
+    with native_stderr_silenced():
+        try:
+            from mediapipe.python.solutions.pose import Pose
+        except ImportError:
+            raise InputError(f"finding people needs mediapipe: {INSTALL}") from None
+        pose = Pose(
+            static_image_mode=True,
+            model_complexity=complexity,
+            enable_segmentation=True,
+        )
+        # its graph opens its models on threads of its own, which log as
+        # they do: one blank image waits for them here, silenced
+        pose.process(np.zeros((64, 64, 3), np.uint8))
+    return pose
+
+
 def usable_cpus() -> int:
     """The CPUs this process may run on."""
     try:
@@ -83,37 +132,46 @@ def usable_cpus() -> int:
 
 
 class PoseFinder:
-    """BlazePose, loaded once (about 33 ms per image with ``complexity=1``).
+    """BlazePose, loaded once: its models compiled by OpenVINO with mediapipe's
+    pose graph in numpy (:mod:`humanscene.data.blazepose`, about 7 ms an image
+    that has a person in it), or mediapipe's own graph (about 33 ms).
 
     Args:
         complexity: 0 (lite), 1 (full, in the wheel) or 2 (heavy); lite and
             heavy need their model files copied into mediapipe (see README).
         workers: how many boxes :meth:`in_boxes` reads at once, each in its own
-            thread with its own graph (mediapipe's native code releases the
-            GIL; a graph takes one image at a time); None: one per usable CPU,
+            thread with its own requests or graph (both release the GIL and
+            take one image at a time); None: one for the compiled models
+            (whose calls use every core already), else one per usable CPU,
             at most ``MAX_WORKERS``.
+        runtime: ``"openvino"`` for the compiled models, ``"torch"`` for
+            mediapipe's graph (which needs no OpenVINO); None: the default
+            (:func:`~humanscene.compiled.default_runtime`).
     """
 
     MAX_WORKERS = 4
 
-    def __init__(self, complexity: int = 1, workers: int | None = None) -> None:
-        os.environ.setdefault("GLOG_minloglevel", "2")
-        with native_stderr_silenced():
+    def __init__(
+        self,
+        complexity: int = 1,
+        workers: int | None = None,
+        runtime: str | None = None,
+    ) -> None:
+        self.runtime = check_runtime_name(runtime) if runtime else default_runtime()
+        self._pose = None
+        self._compiled = None
+        if self.runtime == "openvino":
             try:
-                from mediapipe.python.solutions.pose import Pose
+                self._compiled = BlazePose(complexity, torch.get_num_threads())
             except ImportError:
                 raise InputError(f"finding people needs mediapipe: {INSTALL}") from None
-            self._pose = Pose(
-                static_image_mode=True,
-                model_complexity=complexity,
-                enable_segmentation=True,
-            )
-            # its graph opens its models on threads of its own, which log as
-            # they do: one blank image waits for them here, silenced
-            self._pose.process(np.zeros((64, 64, 3), np.uint8))
+        else:
+            self._pose = _mediapipe_pose(complexity)
         self.complexity = complexity
-        self.workers = workers or min(usable_cpus(), self.MAX_WORKERS)
-        self._helpers: list[PoseFinder] = []  # the other threads' graphs
+        # OpenVINO's requests already use every core: one box at a time
+        many = 1 if self._compiled is not None else min(usable_cpus(), self.MAX_WORKERS)
+        self.workers = workers or many
+        self._helpers: list[PoseFinder] = []  # the other threads' finders
         self._threads: ThreadPoolExecutor | None = None
 
     def close(self) -> None:
@@ -123,7 +181,8 @@ class PoseFinder:
         for helper in self._helpers:
             helper.close()
         self._helpers = []
-        self._pose.close()
+        if self._pose is not None:
+            self._pose.close()
 
     def __enter__(self) -> PoseFinder:
         return self
@@ -133,8 +192,19 @@ class PoseFinder:
 
     def __call__(self, image: np.ndarray) -> PoseEstimate | None:
         """The most prominent person in an (H, W, 3) uint8 RGB image, or None."""
+        image = np.ascontiguousarray(image)
+        if self._compiled is not None:
+            found = self._compiled(image)
+            if found is None:
+                return None
+            keypoints, world, mask = found
+            return PoseEstimate(
+                torch.from_numpy(keypoints),
+                torch.from_numpy(world),
+                torch.from_numpy(mask > MASK_THRESHOLD),
+            )
         with native_stderr_silenced():  # its first calls log from threads
-            result = self._pose.process(np.ascontiguousarray(image))
+            result = self._pose.process(image)
         if result.pose_landmarks is None:
             return None
         height, width = image.shape[:2]
@@ -153,41 +223,16 @@ class PoseFinder:
         return PoseEstimate(keypoints, world, mask)
 
     def in_box(self, image: np.ndarray, box: Tensor) -> PoseEstimate | None:
-        """BlazePose on a square crop of ``BOX_CROP_SCALE`` x the longer side
-        of ``box`` (4,), resampled to 256 px, its keypoints and mask taken
-        back into the photo's pixels. The crop is black beyond the box grown
-        by ``BOX_MARGIN`` (and beyond the photo), so a neighbour in the crop
-        is not taken for the person (BlazePose follows the most prominent)."""
+        """BlazePose on :func:`box_crop`'s square around ``box`` (4,), its
+        keypoints and mask taken back into the photo's pixels."""
         height, width = image.shape[:2]
-        x0, y0, x1, y1 = (float(v) for v in box)
-        grow_x, grow_y = BOX_MARGIN * (x1 - x0), BOX_MARGIN * (y1 - y0)
-        kept = np.zeros_like(image)
-        left_px, right_px = (
-            max(int(x0 - grow_x), 0),
-            min(int(np.ceil(x1 + grow_x)), width),
-        )
-        top_px, bottom_px = (
-            max(int(y0 - grow_y), 0),
-            min(int(np.ceil(y1 + grow_y)), height),
-        )
-        kept[top_px:bottom_px, left_px:right_px] = image[
-            top_px:bottom_px, left_px:right_px
-        ]
-        side = max(x1 - x0, y1 - y0, 1.0) * BOX_CROP_SCALE
-        left, top = (x0 + x1 - side) / 2, (y0 + y1 - side) / 2
-        scale = BOX_CROP_PX / side
-        # pixel centres: crop pixel c samples image point left + (c + 0.5) / scale
-        warp = np.array([[scale, 0, -left * scale], [0, scale, -top * scale]])
-        crop = cv2.warpAffine(
-            kept, warp, (BOX_CROP_PX, BOX_CROP_PX),
-            flags=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0),
-        )  # fmt: skip
+        crop, warp = box_crop(image, box)
         found = self(crop)
         if found is None:
             return None
         keypoints = found.keypoints.clone()
-        keypoints[:, :2] = keypoints[:, :2] / scale + torch.tensor([left, top])
+        shift = torch.from_numpy(warp[:, 2]).float()
+        keypoints[:, :2] = (keypoints[:, :2] - shift) / float(warp[0, 0])
         mask = None
         if found.mask is not None:
             back = cv2.warpAffine(
@@ -200,14 +245,16 @@ class PoseFinder:
 
     def in_boxes(self, image: np.ndarray, boxes) -> list[PoseEstimate | None]:
         """:meth:`in_box` for each of ``boxes`` (4,), up to ``workers`` at a
-        time, each thread with its own graph (the same results: the graphs
-        keep nothing from one image to the next)."""
+        time, each thread with its own finder (the same results: a finder
+        keeps nothing from one image to the next)."""
         boxes = list(boxes)
         count = min(len(boxes), self.workers)
         if count <= 1:
             return [self.in_box(image, box) for box in boxes]
         while len(self._helpers) < count - 1:
-            self._helpers.append(PoseFinder(self.complexity, workers=1))
+            self._helpers.append(
+                PoseFinder(self.complexity, workers=1, runtime=self.runtime)
+            )
         if self._threads is None:  # its threads start as they are needed
             self._threads = ThreadPoolExecutor(self.workers, "blazepose")
         finders = [self, *self._helpers[: count - 1]]
@@ -288,7 +335,7 @@ def find_in_photo(
     ``runtime`` (:class:`~humanscene.data.nanodet.NanoDet`).
     """
     if finder is None:
-        with PoseFinder() as own:
+        with PoseFinder(runtime=runtime) as own:
             return find_in_photo(image, furniture, own, runtime)
     height, width = image.shape[:2]
     found = detections_from(_nanodet(runtime)(image), width, height)
