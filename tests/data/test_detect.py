@@ -113,3 +113,24 @@ def test_a_new_pose_finder_leaves_stderr_quiet():
     )  # fmt: skip
     assert run.returncode == 0 and run.stdout.strip() == "made"
     assert "TensorFlow Lite" not in run.stderr and "Feedback manager" not in run.stderr
+
+
+def test_a_box_reaching_far_past_the_photo_falls_back_to_its_part_inside(
+    grace_hopper,
+):
+    """In a whole-body box 3.6 times the photo's height BlazePose finds
+    nobody (with either runtime; it is erratic at this scale); the box's part
+    inside the photo finds her."""
+    pytest.importorskip("mediapipe")
+    import torch
+
+    from humanscene.data.detect import PoseFinder, box_crop
+
+    box = torch.tensor([0.0, 30, 512, 2200])
+    with PoseFinder() as finder:
+        assert finder(box_crop(grace_hopper, box)[0]) is None
+        found = finder.in_box(grace_hopper, box)
+        assert finder.in_box(np.zeros_like(grace_hopper), box) is None
+    assert found is not None
+    nose = found.keypoints[0]
+    assert 200 < nose[0] < 340 and 150 < nose[1] < 300

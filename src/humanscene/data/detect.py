@@ -29,7 +29,7 @@ from torch import Tensor
 from humanscene.compiled import check_runtime_name, default_runtime
 from humanscene.constants import BLAZEPOSE_LANDMARKS as LANDMARKS
 from humanscene.data.blazepose import BlazePose
-from humanscene.data.detections import Detection, Detections
+from humanscene.data.detections import Detection, Detections, clip_box
 from humanscene.data.nanodet import SCORE_THRESHOLD, NanoDet, detections_from
 from humanscene.errors import InputError
 from humanscene.geometry.iou import iou_2d
@@ -224,7 +224,19 @@ class PoseFinder:
 
     def in_box(self, image: np.ndarray, box: Tensor) -> PoseEstimate | None:
         """BlazePose on :func:`box_crop`'s square around ``box`` (4,), its
-        keypoints and mask taken back into the photo's pixels."""
+        keypoints and mask taken back into the photo's pixels. Where it finds
+        nobody there and the box reaches past the photo (a whole-body box of
+        someone the frame cuts off, which leaves them small in a crop mostly
+        black), it reads the box's part inside the photo."""
+        height, width = image.shape[:2]
+        found = self._in_square(image, box)
+        inside = clip_box(box.float(), width, height)
+        cut = not torch.equal(inside, box.float())
+        if found is None and cut and (inside[2:] - inside[:2] >= 1).all():
+            found = self._in_square(image, inside)
+        return found
+
+    def _in_square(self, image: np.ndarray, box: Tensor) -> PoseEstimate | None:
         height, width = image.shape[:2]
         crop, warp = box_crop(image, box)
         found = self(crop)
