@@ -133,8 +133,8 @@ def usable_cpus() -> int:
 
 class PoseFinder:
     """BlazePose, loaded once: its models compiled by OpenVINO with mediapipe's
-    pose graph in numpy (:mod:`humanscene.data.blazepose`, about 7 ms an image
-    that has a person in it), or mediapipe's own graph (about 33 ms).
+    pose graph in numpy (:mod:`humanscene.data.blazepose`), or mediapipe's own
+    graph, which takes about twice the time (docs/results.md).
 
     Args:
         complexity: 0 (lite), 1 (full, in the wheel) or 2 (heavy); lite and
