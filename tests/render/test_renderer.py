@@ -141,3 +141,31 @@ def test_a_thread_keeps_renderers_of_its_last_sizes_and_draws_in_its_own_context
     thread.join()
     assert there["context"] is not gl_context()
     assert np.array_equal(there["color"], here.color)
+
+
+def test_no_egl_is_one_clear_error(monkeypatch):
+    """Without a headless OpenGL context the command line gets an InputError
+    naming the packages (it prints no traceback for those)."""
+    import threading
+
+    import moderngl
+
+    from humanscene.errors import InputError
+    from humanscene.render import renderer
+
+    def no_egl(*args, **kwargs):
+        raise Exception("eglGetDisplay failed")
+
+    monkeypatch.setattr(moderngl, "create_standalone_context", no_egl)
+    raised = []
+
+    def draw():  # a thread of its own: no context made there yet
+        try:
+            renderer.gl_context()
+        except InputError as error:
+            raised.append(str(error))
+
+    thread = threading.Thread(target=draw)
+    thread.start()
+    thread.join()
+    assert raised and "libegl1" in raised[0] and "eglGetDisplay failed" in raised[0]

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
+from humanscene.errors import InputError
+
 # Surface patterns the fragment shader draws (RenderMesh.pattern).
 PATTERNS = {"plain": 0, "wood": 1, "fabric": 2, "tiles": 3, "plaster": 4,
             "stripes": 5, "checks": 6}  # fmt: skip
@@ -149,10 +151,11 @@ def gl_context():
     if context is None:
         try:
             context = moderngl.create_standalone_context(backend="egl")
-        except Exception as error:
-            raise RuntimeError(
+        except Exception as error:  # the command line prints it, no traceback
+            raise InputError(
                 "cannot create a headless OpenGL context (EGL); rendering needs "
-                f"Mesa's EGL (libegl1) or a GPU driver: {error}"
+                "Mesa's EGL (apt-get install libegl1 libegl-mesa0) or a GPU "
+                f"driver: {error}"
             ) from error
         _CONTEXTS.context = context
     return context
