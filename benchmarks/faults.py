@@ -26,14 +26,18 @@ EXE = str(Path(sys.executable).with_name("humanscene"))
 
 
 def run(
-    *args: str, interrupt: int | None = None, after: float = 0.0
+    *args: str,
+    interrupt: int | None = None,
+    after: float = 0.0,
+    env: dict | None = None,
 ) -> tuple[int, str]:
     """Exit status and the last line of ``humanscene ARGS`` (stderr's; stdout's
     on success); with
-    ``interrupt``, that signal is sent ``after`` seconds in."""
+    ``interrupt``, that signal is sent ``after`` seconds in; ``env`` adds to
+    the environment."""
     process = subprocess.Popen(
         [EXE, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        preexec_fn=_default_sigint,
+        preexec_fn=_default_sigint, env={**os.environ, **(env or {})},
     )  # fmt: skip
     if interrupt is not None:
         time.sleep(after)
@@ -192,6 +196,8 @@ def cases(work: Path):  # noqa: PLR0915 - one table of cases
                                         str(work / "nan.pt")]  # fmt: skip
     yield "Ctrl-C during reconstruct", ([*rec, out + "int"], signal.SIGINT, 2.5)
     yield "SIGTERM during reconstruct", ([*rec, out + "term"], signal.SIGTERM, 2.5)
+    no_egl = {"__EGL_VENDOR_LIBRARY_DIRS": str(work / "none")}  # glvnd finds no EGL
+    yield "no headless OpenGL (EGL)", ([*rec, out + "egl"], None, 0.0, no_egl)
 
     scene = str(Path(out + "0") / "scene.json")
     yield "validate: a good scene", ["validate", scene]
@@ -277,10 +283,11 @@ def main() -> None:
         for what, call in cases(work):
             if args.only not in what:
                 continue
-            signum, after = None, 0.0
+            signum, after, env = None, 0.0, None
             if isinstance(call, tuple):
-                call, signum, after = call
-            status, last = run(*call, interrupt=signum, after=after)
+                call, signum, after, *extra = call
+                env = extra[0] if extra else None
+            status, last = run(*call, interrupt=signum, after=after, env=env)
             last = last.replace(str(work), "W").replace("|", "\\|")
             print(f"| {what} | {status} | {last[:160]} |", flush=True)
     finally:
