@@ -43,7 +43,8 @@ void main() {
 }
 """
 
-# Silhouettes: positions alone, indexed; the instance map's attachment only
+# Silhouettes: positions alone, indexed; each instance into one channel of
+# the colour attachment (four at a time, kept by MAX blending)
 _SILHOUETTE_VERTEX_SHADER = """
 #version 330
 uniform mat4 view_from_world;
@@ -57,9 +58,10 @@ void main() {
 
 _SILHOUETTE_FRAGMENT_SHADER = """
 #version 330
-layout(location = 1) out int out_instance;
+uniform vec4 channel;
+layout(location = 0) out vec4 out_color;
 void main() {
-    out_instance = 1;
+    out_color = channel;
 }
 """
 
@@ -392,18 +394,35 @@ class Renderer:
         self, meshes: Sequence[RenderMesh], view: View, ids: Sequence[int]
     ) -> np.ndarray:
         """(K, H, W) bool: the pixels of each instance in ``ids`` drawn alone
-        (``render``'s amodal masks). Positions only, indexed, into the
-        instance map alone: half the full picture's time for a body."""
+        (``render``'s amodal masks). Positions only, indexed, without depth
+        testing: each instance into a channel of its own, four a pass, one
+        read for the four (its coverage is what it covers drawn alone)."""
         self._check_view(view)
         _write_matrices(self.silhouette_program, view)
-        self._bind()
+        ids = list(ids)
         masks = np.zeros((len(ids), self.height, self.width), dtype=bool)
-        for slot, k in enumerate(ids):
-            self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-            for mesh in meshes:
-                if mesh.instance == k and len(mesh.faces):
-                    self._draw_positions(mesh)
-            masks[slot] = self._read(1, 1, "i4", np.int32) > 0
+        self.fbo.use()
+        self.ctx.disable(self._depth_test)
+        self.ctx.enable(moderngl.BLEND)
+        self.ctx.blend_func = moderngl.ONE, moderngl.ONE
+        self.ctx.blend_equation = moderngl.MAX
+        try:
+            for first in range(0, len(ids), 4):
+                group = ids[first : first + 4]
+                self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+                for channel, k in enumerate(group):
+                    one_hot = tuple(float(c == channel) for c in range(4))
+                    self.silhouette_program["channel"].value = one_hot
+                    for mesh in meshes:
+                        if mesh.instance == k and len(mesh.faces):
+                            self._draw_positions(mesh)
+                colors = self._read(0, 4, "f1", np.uint8)
+                masks[first : first + len(group)] = np.moveaxis(
+                    colors[..., : len(group)] > 0, -1, 0
+                )
+        finally:
+            self.ctx.disable(moderngl.BLEND)
+            self.ctx.blend_equation = moderngl.FUNC_ADD
         return masks
 
     def _draw_positions(self, mesh: RenderMesh) -> None:
