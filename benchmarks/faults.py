@@ -200,6 +200,8 @@ def cases(work: Path):  # noqa: PLR0915 - one table of cases
     yield "no headless OpenGL (EGL)", ([*rec, out + "egl"], None, 0.0, no_egl)
 
     scene = str(Path(out + "0") / "scene.json")
+    if not Path(scene).is_file():  # --only left out the good reconstruction
+        run(*rec, out + "0")
     yield "validate: a good scene", ["validate", scene]
     spath = Path(scene)
     bad = edited(spath, "spaceship.json", lambda d: d["objects"][0].update(
