@@ -2,8 +2,8 @@
 
 mediapipe 0.10.21's wheel ships BlazePose's models as TFLite files; its Python
 solution runs them in mediapipe's graph, one image at a time. OpenVINO reads
-TFLite files, and here runs the same two models in a third to a half of the
-graph's time (docs/results.md). :class:`BlazePose` takes the steps of
+TFLite files, and here runs the same two models in about half the graph's
+time (docs/results.md). :class:`BlazePose` takes the steps of
 mediapipe's static-image pose graph (``pose_landmark_cpu`` with segmentation,
 no smoothing) in numpy and OpenCV:
 
@@ -100,7 +100,9 @@ def ssd_anchors() -> np.ndarray:
     two anchors per cell per layer, layers of one stride sharing cells)."""
     centres, layer = [], 0
     while layer < len(STRIDES):
-        same = STRIDES[layer:].count(STRIDES[layer])  # consecutive here
+        same = 1  # the layers of this stride that follow it
+        while layer + same < len(STRIDES) and STRIDES[layer + same] == STRIDES[layer]:
+            same += 1
         cells = math.ceil(DETECTOR_PX / STRIDES[layer])
         ys, xs = np.meshgrid(np.arange(cells), np.arange(cells), indexing="ij")
         grid = (np.stack([xs, ys], -1).reshape(-1, 1, 2) + 0.5) / cells
