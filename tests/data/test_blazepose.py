@@ -170,7 +170,7 @@ def test_without_mediapipe_the_compiled_finder_says_how_to_install(monkeypatch):
         PoseFinder(runtime="openvino")
 
 
-def test_a_missing_landmark_model_is_named(blazepose):
+def test_a_missing_landmark_model_is_named():
     from humanscene.data.blazepose import LANDMARK_MODELS, models_folder
 
     if (models_folder() / LANDMARK_MODELS[2]).exists():

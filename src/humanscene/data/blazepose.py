@@ -156,6 +156,9 @@ class BlazePose:
         self._detector = detector.create_infer_request()
         self._landmarks = landmarks.create_infer_request()
 
+    def close(self) -> None:
+        """Nothing to free: the compiled models are the process's."""
+
     def __call__(self, image: np.ndarray):
         """The most prominent person in an (H, W, 3) uint8 RGB image:
         ``(keypoints, world, mask)``, (33, 3) pixels and visibility, (33, 3)
@@ -255,9 +258,8 @@ def refined(points: np.ndarray, heatmap: np.ndarray) -> np.ndarray:
     steps = np.arange(HEATMAP_KERNEL) - (HEATMAP_KERNEL - 1) // 2
     cols = cells[:, 0, None] + steps  # (K, 7)
     rows = cells[:, 1, None] + steps
-    valid = ((rows >= 0) & (rows < size))[:, :, None] & ((cols >= 0) & (cols < size))[
-        :, None, :
-    ]
+    rows_in, cols_in = (rows >= 0) & (rows < size), (cols >= 0) & (cols < size)
+    valid = rows_in[:, :, None] & cols_in[:, None, :]  # (K, 7, 7)
     values = heatmap[
         rows.clip(0, size - 1)[:, :, None],
         cols.clip(0, size - 1)[:, None, :],

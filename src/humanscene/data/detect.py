@@ -104,23 +104,47 @@ def box_crop(image: np.ndarray, box: Tensor) -> tuple[np.ndarray, np.ndarray]:
     return crop, warp
 
 
-def _mediapipe_pose(complexity: int):
-    """mediapipe's static-image Pose graph, its start-up lines silenced."""
-    os.environ.setdefault("GLOG_minloglevel", "2")
-    with native_stderr_silenced():
-        try:
-            from mediapipe.python.solutions.pose import Pose
-        except ImportError:
-            raise InputError(f"finding people needs mediapipe: {INSTALL}") from None
-        pose = Pose(
-            static_image_mode=True,
-            model_complexity=complexity,
-            enable_segmentation=True,
+class _MediapipeGraph:
+    """mediapipe's static-image Pose graph, called as :class:`BlazePose` is:
+    ``(keypoints, world, mask)`` of an image, or None."""
+
+    def __init__(self, complexity: int) -> None:
+        os.environ.setdefault("GLOG_minloglevel", "2")
+        with native_stderr_silenced():
+            try:
+                from mediapipe.python.solutions.pose import Pose
+            except ImportError:
+                raise InputError(f"finding people needs mediapipe: {INSTALL}") from None
+            self._pose = Pose(
+                static_image_mode=True,
+                model_complexity=complexity,
+                enable_segmentation=True,
+            )
+            # its graph opens its models on threads of its own, which log as
+            # they do: one blank image waits for them here, silenced
+            self._pose.process(np.zeros((64, 64, 3), np.uint8))
+
+    def __call__(self, image: np.ndarray):
+        with native_stderr_silenced():  # its first calls log from threads
+            result = self._pose.process(image)
+        if result.pose_landmarks is None:
+            return None
+        height, width = image.shape[:2]
+        keypoints = np.array(
+            [
+                [p.x * width, p.y * height, p.visibility]
+                for p in result.pose_landmarks.landmark
+            ],
+            np.float32,
         )
-        # its graph opens its models on threads of its own, which log as
-        # they do: one blank image waits for them here, silenced
-        pose.process(np.zeros((64, 64, 3), np.uint8))
-    return pose
+        world = np.array(
+            [[p.x, p.y, p.z] for p in result.pose_world_landmarks.landmark],
+            np.float32,
+        )
+        return keypoints, world, result.segmentation_mask
+
+    def close(self) -> None:
+        self._pose.close()
 
 
 def usable_cpus() -> int:
@@ -158,19 +182,19 @@ class PoseFinder:
         runtime: str | None = None,
     ) -> None:
         self.runtime = check_runtime_name(runtime) if runtime else default_runtime()
-        self._pose = None
-        self._compiled = None
-        if self.runtime == "openvino":
+        compiled = self.runtime == "openvino"
+        if compiled:
             try:
-                self._compiled = BlazePose(complexity, torch.get_num_threads())
+                self._graph = BlazePose(complexity, torch.get_num_threads())
             except ImportError:
                 raise InputError(f"finding people needs mediapipe: {INSTALL}") from None
         else:
-            self._pose = _mediapipe_pose(complexity)
+            self._graph = _MediapipeGraph(complexity)
         self.complexity = complexity
         # OpenVINO's requests already use every core: one box at a time
-        many = 1 if self._compiled is not None else min(usable_cpus(), self.MAX_WORKERS)
-        self.workers = workers or many
+        self.workers = workers or (
+            1 if compiled else min(usable_cpus(), self.MAX_WORKERS)
+        )
         self._helpers: list[PoseFinder] = []  # the other threads' finders
         self._threads: ThreadPoolExecutor | None = None
 
@@ -181,8 +205,7 @@ class PoseFinder:
         for helper in self._helpers:
             helper.close()
         self._helpers = []
-        if self._pose is not None:
-            self._pose.close()
+        self._graph.close()
 
     def __enter__(self) -> PoseFinder:
         return self
@@ -192,35 +215,15 @@ class PoseFinder:
 
     def __call__(self, image: np.ndarray) -> PoseEstimate | None:
         """The most prominent person in an (H, W, 3) uint8 RGB image, or None."""
-        image = np.ascontiguousarray(image)
-        if self._compiled is not None:
-            found = self._compiled(image)
-            if found is None:
-                return None
-            keypoints, world, mask = found
-            return PoseEstimate(
-                torch.from_numpy(keypoints),
-                torch.from_numpy(world),
-                torch.from_numpy(mask > MASK_THRESHOLD),
-            )
-        with native_stderr_silenced():  # its first calls log from threads
-            result = self._pose.process(image)
-        if result.pose_landmarks is None:
+        found = self._graph(np.ascontiguousarray(image))
+        if found is None:
             return None
-        height, width = image.shape[:2]
-        keypoints = torch.tensor(
-            [
-                [p.x * width, p.y * height, p.visibility]
-                for p in result.pose_landmarks.landmark
-            ]
+        keypoints, world, mask = found
+        return PoseEstimate(
+            torch.from_numpy(keypoints),
+            torch.from_numpy(world),
+            None if mask is None else torch.from_numpy(mask > MASK_THRESHOLD),
         )
-        world = torch.tensor(
-            [[p.x, p.y, p.z] for p in result.pose_world_landmarks.landmark]
-        )
-        mask = None
-        if result.segmentation_mask is not None:
-            mask = torch.from_numpy(result.segmentation_mask > MASK_THRESHOLD)
-        return PoseEstimate(keypoints, world, mask)
 
     def in_box(self, image: np.ndarray, box: Tensor) -> PoseEstimate | None:
         """BlazePose on :func:`box_crop`'s square around ``box`` (4,), its
@@ -229,9 +232,10 @@ class PoseFinder:
         someone the frame cuts off, which leaves them small in a crop mostly
         black), it reads the box's part inside the photo."""
         height, width = image.shape[:2]
+        box = box.float()
         found = self._in_square(image, box)
-        inside = clip_box(box.float(), width, height)
-        cut = not torch.equal(inside, box.float())
+        inside = clip_box(box, width, height)
+        cut = not torch.equal(inside, box)
         if found is None and cut and (inside[2:] - inside[:2] >= 1).all():
             found = self._in_square(image, inside)
         return found
