@@ -535,13 +535,11 @@ class Reconstructor:
         """Per person: the 2D joint error against BlazePose's keypoints (over
         the box's longer side) and the silhouette's IoU with its mask."""
         vertices_cam, joints_cam = people_cam
-        vertices_world = camera.to_world(vertices_cam.reshape(-1, 3)).view(
-            vertices_cam.shape
-        )
         masked = [p for p, f in enumerate(seen) if f is not None and f.mask is not None]
         silhouettes = {}  # only the bodies with a mask to score are drawn
         if masked:
-            drawn = self._silhouettes(vertices_world[masked], camera)
+            bodies = vertices_cam[masked]
+            drawn = self._silhouettes(camera.to_world(bodies), camera)
             silhouettes = dict(zip(masked, drawn, strict=True))
         scores = []
         for p, found in enumerate(seen):

@@ -132,34 +132,58 @@ def test_the_first_lift_raises_a_deeply_sunk_body_beyond_the_steps_reach():
     assert lowest["floor", True] == lowest["floor", False] < -0.2
 
 
-def test_the_snap_rests_a_seated_body_on_its_seat(chair):
-    """Only the gluteus is predicted touching: the body moves down until it
-    is just inside the chair's seat, not the floor."""
+def seated_refinement(objects: list, above: float):
+    """The refinement (one step, no lift) of a block of points whose lowest
+    layer, the gluteus (the one segment predicted touching), is ``above``
+    metres over the first object's seat; the points and the result."""
     from humanscene.physics.refine import RefineConfig
 
-    objects = [chair(0.0)]
-    seat = PartLayout.from_objects(objects).boxes(objects[0].box[None])[0]
+    seat = PartLayout.from_objects(objects[:1]).boxes(objects[0].box[None])[0]
     top = float(seat.center[2] + seat.size[2] / 2)
     grid = torch.stack(torch.meshgrid(
         torch.linspace(-0.1, 0.1, 5), torch.linspace(-0.1, 0.1, 5),
         torch.linspace(0, 0.8, 9), indexing="ij"), -1).reshape(-1, 3)  # fmt: skip
     body = (grid + seat.center * torch.tensor([1.0, 1, 0]) + torch.tensor(
-        [0, 0, top + 0.04]))[None]  # fmt: skip
+        [0, 0, top + above]))[None]  # fmt: skip
     order = body[0, :, 2].argsort()
     segments = {name: order[:25] if name == "gluteus" else order[-25:]
                 for name in CONTACT_SEGMENTS}  # fmt: skip
     gluteus = torch.tensor([[name == "gluteus" for name in CONTACT_SEGMENTS]])
-    corners = project(world_to_camera(objects[0].box.corners(), POSE), K)
-    box2d = torch.cat([corners.amin(0), corners.amax(0)])[None]
+    boxes = []
+    for o in objects:
+        corners = project(world_to_camera(o.box.corners(), POSE), K)
+        boxes.append(torch.cat([corners.amin(0), corners.amax(0)]))
     result = refine_scene(
         body, body[:, ::10], torch.tensor([[200.0, 100, 300, 460]]), segments,
         Box3D.stack([o.box for o in objects]), PartLayout.from_objects(objects),
-        box2d, K, POSE, (640, 480), RefineConfig(steps=1, lift=False), gluteus,
+        torch.stack(boxes), K, POSE, (640, 480), RefineConfig(steps=1, lift=False),
+        gluteus,
     )  # fmt: skip
+    return body, segments, result
+
+
+@pytest.mark.parametrize("above", [0.04, 0.095])
+def test_the_snap_rests_a_seated_body_on_its_seat(chair, above):
+    """Only the gluteus is predicted touching: the body moves down until it
+    is just inside the chair's seat, not the floor, from as far as the
+    snap's reach (0.1 m)."""
+    from humanscene.physics.refine import RefineConfig
+
+    objects = [chair(0.0)]
+    body, segments, result = seated_refinement(objects, above)
     moved = body + result.translation[:, None]
     parts = PartLayout.from_objects(objects).boxes(result.objects)
     nearest = float(scene_distance(moved[0, segments["gluteus"]], parts).min())
     assert abs(nearest + RefineConfig().snap_depth) < 1e-4
+
+
+def test_furniture_out_of_reach_leaves_the_seated_body_as_it_was(chair):
+    """The snap reads only the parts within its reach of the body: a second
+    chair 2.5 m away (seen, refined itself) moves the person not at all."""
+    alone = seated_refinement([chair(0.0)], 0.04)[2]
+    beside = seated_refinement([chair(0.0), chair(2.5)], 0.04)[2]
+    assert torch.equal(alone.translation, beside.translation)
+    assert float(alone.translation[0, 2]) < -0.005  # it did move down
 
 
 def test_chairs_deep_in_one_another_end_apart(chair):

@@ -561,9 +561,12 @@ def refine_scene(
         with torch.no_grad():
             exact = posed_body(turns, shaped)[:, sampled].float()
     if config.snap and touch is not None and count:
-        parts = layout.boxes(refined) if objects_count else None
         with torch.no_grad():
             points = posed()[0] if exact is None else exact + move[:, None]
+            parts = None
+            if objects_count:  # those within its reach alone can be met
+                parts = layout.boxes(refined)
+                parts = parts[_parts_near(parts, points, 2 * config.snap_reach)]
             move += _snapped(points, rows, touch, parts, config)
     if problem is not None:  # the same terms, without torch's dispatch
         arrays = [_array(v) for v in variables]
