@@ -26,7 +26,7 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 
 def image_tensor(image: Tensor) -> Tensor:
     """(H, W, 3) uint8 -> (3, H, W) float in [0, 1]."""
-    return image.permute(2, 0, 1).float() / 255.0
+    return image.permute(2, 0, 1).to(torch.float32, copy=True).div_(255.0)
 
 
 def _axis_weights(
