@@ -186,6 +186,40 @@ def test_furniture_out_of_reach_leaves_the_seated_body_as_it_was(chair):
     assert float(alone.translation[0, 2]) < -0.005  # it did move down
 
 
+def test_with_no_part_within_reach_the_soles_snap_onto_the_floor(chair):
+    """A standing body whose soles are predicted touching, a chair 2 m to its
+    side: it snaps onto the floor exactly as with no furniture at all."""
+    from humanscene.physics.refine import RefineConfig
+
+    body, segments = standing_body(sunk=-0.05)
+    legs = torch.tensor([["Leg" in name for name in CONTACT_SEGMENTS]])
+    far = [chair(2.0)]
+    corners = project(world_to_camera(far[0].box.corners(), POSE), K)
+    results = [
+        refine_scene(
+            body,
+            body[:, ::20],
+            torch.tensor([[200.0, 100, 300, 460]]),
+            segments,
+            Box3D.stack([o.box for o in objects]),
+            PartLayout.from_objects(objects),
+            boxes2d,
+            K,
+            POSE,
+            (640, 480),
+            RefineConfig(steps=1, lift=False),
+            legs,
+        )  # fmt: skip
+        for objects, boxes2d in (
+            ([], torch.zeros(0, 4)),
+            (far, torch.cat([corners.amin(0), corners.amax(0)])[None]),
+        )
+    ]
+    assert torch.equal(results[0].translation, results[1].translation)
+    lowest = float((body + results[1].translation[:, None])[..., 2].min())
+    assert abs(lowest + RefineConfig().snap_depth) < 1e-5
+
+
 def test_chairs_deep_in_one_another_end_apart(chair):
     from humanscene.metrics.evaluator import overlapping_pairs
     from humanscene.physics.refine import RefineConfig
