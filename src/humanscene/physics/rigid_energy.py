@@ -17,6 +17,7 @@ shared by equal values) split the gradient evenly, as torch does.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -297,6 +298,18 @@ def _objects(problem, yaw, size, center, out, gradient,
     g_size[:, 2] -= w["floor"] * bottom
 
 
+@functools.cache
+def _pairs(count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The boxes of every pair (a < b), and (Q, 4) the box of each of a
+    pair's four edge directions (a's x and y, b's): numpy's ``triu_indices``
+    took a third of the overlap term, each evaluation."""
+    a, b = np.triu_indices(count, 1)
+    owner = np.stack([a, a, b, b], 1)
+    for array in (a, b, owner):
+        array.flags.writeable = False
+    return a, b, owner
+
+
 def _boxes_overlap(cos, sin, size, center, w, gradient,
                    g_center, g_size, g_yaw) -> float:  # fmt: skip
     """``boxes_overlap``: the separating-axis depth of every pair of boxes,
@@ -304,8 +317,7 @@ def _boxes_overlap(cos, sin, size, center, w, gradient,
     count = len(size)
     if count < 2:
         return 0.0
-    a, b = np.triu_indices(count, 1)
-    owner = np.stack([a, a, b, b], 1)  # (Q, 4): the box of each direction
+    a, b, owner = _pairs(count)
     # the directions: a's x and y edges, b's; and their derivatives in yaw
     c, s = cos[owner], sin[owner]
     edge_y = np.array([0, 1, 0, 1], bool)
