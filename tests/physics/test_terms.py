@@ -3,6 +3,7 @@ import math
 import pytest
 import torch
 
+from humanscene.constants import CONTACT_SEGMENTS
 from humanscene.geometry.boxes import Box3D
 from humanscene.geometry.rotations import rotation_z
 from humanscene.physics.terms import (
@@ -13,6 +14,7 @@ from humanscene.physics.terms import (
     penetration,
     robust_gap,
     scene_distance,
+    segment_rows,
 )
 
 
@@ -139,3 +141,20 @@ def test_the_drop_is_what_lies_straight_below():
     expected = torch.tensor([0.3, 0.2, -0.1, -0.05])
     torch.testing.assert_close(scene_drop(points, cabinet), expected)
     torch.testing.assert_close(scene_drop(points[1:2], None), torch.tensor([0.2]))
+
+
+def test_segment_rows_point_at_each_segments_sampled_vertices():
+    """Rows (7, S) index the sampled vertices of each segment, each segment's
+    repeated to the longest; a segment none of whose vertices is sampled is
+    an error naming it."""
+    segments = {name: torch.arange(10 * i, 10 * i + 2 + i) for i, name in
+                enumerate(CONTACT_SEGMENTS)}  # fmt: skip
+    sampled = torch.unique(torch.cat([*segments.values(), torch.tensor([99])]))
+    rows = segment_rows(sampled, segments)
+    assert rows.shape == (7, 2 + 6) and rows.dtype == torch.long
+    for row, (name, vertices) in zip(rows, segments.items(), strict=True):
+        assert set(sampled[row].tolist()) == set(vertices.tolist()), name
+    without = sampled[sampled != 0]
+    without = without[without != 1]  # the first segment's vertices: 0 and 1
+    with pytest.raises(ValueError, match=CONTACT_SEGMENTS[0]):
+        segment_rows(without, segments)
