@@ -301,8 +301,8 @@ def _objects(problem, yaw, size, center, out, gradient,
 @functools.cache
 def _pairs(count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The boxes of every pair (a < b), and (Q, 4) the box of each of a
-    pair's four edge directions (a's x and y, b's): numpy's ``triu_indices``
-    took a third of the overlap term, each evaluation."""
+    pair's four edge directions (a's x and y, b's); made once per count
+    (numpy's ``triu_indices`` costs a third of the overlap term)."""
     a, b = np.triu_indices(count, 1)
     owner = np.stack([a, a, b, b], 1)
     for array in (a, b, owner):
