@@ -72,25 +72,21 @@ def labelled(function, label: str):
 
 
 class Timers:
-    """Wall-clock time per label in the current frame (a label called
-    several times a frame, or inside itself, counts once per outermost call)."""
+    """Wall-clock time per label in the current frame (the sum over a
+    label's calls in it; no label runs inside itself)."""
 
     def __init__(self) -> None:
         self.frame: collections.Counter = collections.Counter()
         self.frames: list[collections.Counter] = []
-        self.depth: collections.Counter = collections.Counter()
 
     def labelled(self, function, label: str):
         @functools.wraps(function)
         def call(*args, **kwargs):
-            self.depth[label] += 1
             start = time.perf_counter()
             try:
                 return function(*args, **kwargs)
             finally:
-                self.depth[label] -= 1
-                if not self.depth[label]:
-                    self.frame[label] += time.perf_counter() - start
+                self.frame[label] += time.perf_counter() - start
 
         return call
 
